@@ -35,7 +35,6 @@ InitialConditions make_evrard(const Params& params) {
   const double m = M / static_cast<double>(n);
   const double u = params.get_double("ic.u0") * params.get_double("gravity.G") * M / R;
   const double hfact = hfact_from_params(params);
-  const double alpha = params.get_double("viscosity.alpha");
   // rho diverges at the centre but the particles do not: do not guess h below its value
   // at r = R n^(-2/3), well inside the innermost particle (at about R n^(-1/2)).
   const double r_floor = R * std::pow(static_cast<double>(n), -2.0 / 3.0);
@@ -51,8 +50,6 @@ InitialConditions make_evrard(const Params& params) {
     p.u[i] = u;
     const double r = std::max(norm(p.pos[i]), r_floor);
     p.h[i] = initial_h_guess(m, M / (2.0 * kPi * R * R * r), hfact);
-    p.id[i] = i + 1;
-    p.alpha[i] = alpha;
   }
   return ic;
 }

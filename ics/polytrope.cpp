@@ -69,7 +69,6 @@ InitialConditions make_polytrope(const Params& params) {
   // density below that at the radius enclosing 1 - N^(-1/3) of the mass, about where
   // the outermost lattice layer lands.
   const double hfact = hfact_from_params(params);
-  const double alpha = params.get_double("viscosity.alpha");
   const double r_outer = le.radius_enclosing(1.0 - std::cbrt(1.0 / static_cast<double>(n)), R);
   const double rho_floor = le.density(r_outer, M, R);
 
@@ -87,8 +86,6 @@ InitialConditions make_polytrope(const Params& params) {
     // P / rho = P_c theta^(n+1) / (rho_c theta^n) = P_c theta / rho_c (no 0/0 at the surface).
     p.u[i] = (relax_time > 0.0 ? 1.0 : energy_factor) * u_from_pressure(params, p_c * theta, rho_c);
     p.h[i] = initial_h_guess(m, std::max(rho, rho_floor), hfact);
-    p.id[i] = i + 1;
-    p.alpha[i] = alpha;
     com += pts[i];
   }
   // The Lane-Emden profile was laid out around the lattice centre; moving the whole

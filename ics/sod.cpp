@@ -122,7 +122,6 @@ InitialConditions make_sod(const Params& params) {
   const double hfact = hfact_from_params(params);
   const double uL = u_from_pressure(params, pL, rhoL), uR = u_from_pressure(params, pR, rhoR);
   const double hL = initial_h_guess(m, rhoL, hfact), hR = initial_h_guess(m, rhoR, hfact);
-  const double alpha = params.get_double("viscosity.alpha");
 
   Particles& p = ic.particles;
   const std::size_t n = left.size() + right.size();
@@ -134,8 +133,6 @@ InitialConditions make_sod(const Params& params) {
     p.mass[i] = m;
     p.u[i] = is_left ? uL : uR;
     p.h[i] = is_left ? hL : hR;
-    p.id[i] = i + 1;
-    p.alpha[i] = alpha;
   }
   return ic;
 }

@@ -77,7 +77,6 @@ InitialConditions make_turbulent_cloud(const Params& params) {
 
   const double rho = 3.0 * M / (4.0 * kPi * R * R * R);
   const double h = initial_h_guess(m, rho, hfact_from_params(params));
-  const double alpha = params.get_double("viscosity.alpha");
   const double u = 1.5 * cs * cs;
   for (std::size_t i = 0; i < n; ++i) {
     p.pos[i] = pts[i] - com;
@@ -85,8 +84,6 @@ InitialConditions make_turbulent_cloud(const Params& params) {
     p.mass[i] = m;
     p.u[i] = u;
     p.h[i] = h;
-    p.id[i] = i + 1;
-    p.alpha[i] = alpha;
   }
   return ic;
 }

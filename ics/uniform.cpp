@@ -28,7 +28,6 @@ InitialConditions make_uniform(const Params& params) {
   const double m = rho * L * L * L / static_cast<double>(n);
   const double u = u_from_pressure(params, params.get_double("ic.pressure"), rho);
   const double h = initial_h_guess(m, rho, hfact_from_params(params));
-  const double alpha = params.get_double("viscosity.alpha");
 
   Particles& p = ic.particles;
   p.resize(n);
@@ -38,8 +37,6 @@ InitialConditions make_uniform(const Params& params) {
     p.mass[i] = m;
     p.u[i] = u;
     p.h[i] = h;
-    p.id[i] = i + 1;
-    p.alpha[i] = alpha;
   }
   return ic;
 }

@@ -231,7 +231,6 @@ TEST(Ics, SodDefaultsCubic) {
     ASSERT_DOUBLE_EQ(p.u[i], left ? 2.5 : 2.0);  // p / ((gamma - 1) rho), gamma = 1.4
     ASSERT_EQ(p.vel[i], Vec3(0, 0, 0));
     ASSERT_GT(p.h[i], 0.0);
-    ASSERT_EQ(p.id[i], i + 1);
   }
   EXPECT_TRUE(all_inside(p.pos, ic.box.lo, ic.box.hi));
 }
@@ -427,6 +426,24 @@ TEST(Ics, DispatchSetsIdsAlphaAndH) {
   prm.set("ic.particles", std::int64_t(300));
   EXPECT_EQ(make_initial_conditions(prm).particles.size(),
             make_evrard(prm).particles.size());
+}
+
+// The generators leave IDs and alpha to the dispatcher, so every one of them must come out
+// of it with IDs 1..N and alpha = viscosity.alpha.
+TEST(Ics, EveryGeneratorGetsIdsAndAlphaFromTheDispatcher) {
+  for (const char* gen : {"sod", "sedov", "uniform", "evrard", "polytrope", "turbulent_cloud"}) {
+    Params prm;
+    prm.set("ic.generator", std::string(gen));
+    prm.set("ic.particles", std::int64_t(600));
+    prm.set("viscosity.alpha", 0.35);
+    const InitialConditions ic = make_initial_conditions(prm);
+    const Particles& p = ic.particles;
+    ASSERT_GT(p.size(), 100u) << gen;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      ASSERT_EQ(p.id[i], i + 1) << gen;
+      ASSERT_EQ(p.alpha[i], 0.35) << gen;
+    }
+  }
 }
 
 TEST(Ics, FileGeneratorNeedsAFile) {

@@ -299,7 +299,6 @@ TEST(LaneEmdenPolytrope, MassProfileEnergyAndCentre) {
       uth += p.mass[i] * p.u[i];
       com += p.mass[i] * p.pos[i];
       mom += p.mass[i] * p.vel[i];
-      EXPECT_EQ(p.id[i], i + 1);
       EXPECT_GT(p.h[i], 0.0);
       EXPECT_LT(p.h[i], R);
       EXPECT_LT(norm(p.pos[i]), R * 1.01);

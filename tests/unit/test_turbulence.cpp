@@ -187,7 +187,6 @@ TEST(TurbulentCloud, VirialRatioAndZeroMeanVelocity) {
       com += p.mass[i] * p.pos[i];
       EXPECT_DOUBLE_EQ(p.u[i], 1.5 * 0.2 * 0.2);
       EXPECT_LT(norm(p.pos[i]), R * 1.01);
-      EXPECT_EQ(p.id[i], i + 1);
     }
     EXPECT_NEAR(mtot, M, 1e-12);
     EXPECT_NEAR(ekin / (0.6 * G * M * M / R), 0.37, 1e-10) << mode;
