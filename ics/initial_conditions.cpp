@@ -1,8 +1,12 @@
 // Dispatch on ic.generator and the checks every set of initial conditions passes.
 #include "ics/initial_conditions.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <sstream>
+#include <iomanip>
 #include <limits>
 #include <string>
 #include <vector>
@@ -127,6 +131,69 @@ void guess_missing_h(Particles& p, const Box& box, double hfact) {
   }
 }
 
+// Refuses (InputError naming the file, dataset, first bad row and its ID) a particle
+// file with non-finite values, non-positive masses, negative (or, for an ideal gas, zero)
+// internal energy, duplicate IDs, or a start time that is not finite or not before
+// time.end.  Rows count from 0 in the file's order.
+void check_file_particles(const std::string& path, const InitialConditions& ic, const Params& params) {
+  const Particles& p = ic.particles;
+  const std::size_t n = p.pos.size();
+  auto fail = [&](const std::string& dataset, std::size_t row, const std::string& what) {
+    std::ostringstream msg;
+    msg << path << ": PartType0/" << dataset << " row " << row << " (ParticleID " << p.id[row] << ") " << what;
+    params.fail("ic.file", msg.str());
+  };
+  auto finite3 = [](const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+  const bool ideal = params.get_string("eos.type") == "ideal";
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!finite3(p.pos[i])) fail("Coordinates", i, "is not finite");
+    if (!finite3(p.vel[i])) fail("Velocities", i, "is not finite");
+    if (!std::isfinite(p.mass[i])) fail("Masses", i, "is not finite");
+    if (!(p.mass[i] > 0)) fail("Masses", i, "is not positive");
+    if (!std::isfinite(p.u[i])) fail("InternalEnergy", i, "is not finite");
+    if (p.u[i] < 0 || (ideal && p.u[i] == 0))
+      fail("InternalEnergy", i, std::string("is ") + (p.u[i] < 0 ? "negative" : "zero (an ideal gas needs u > 0)"));
+    if (!std::isfinite(p.h[i])) fail("SmoothingLength", i, "is not finite");
+    if (!std::isfinite(p.alpha[i])) fail("ViscosityAlpha", i, "is not finite");
+  }
+  // Duplicate IDs (a file whose IDs are all nonzero keeps them).
+  if (std::none_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id == 0; })) {
+    std::vector<std::size_t> order(n);
+    for (std::size_t i = 0; i < n; ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+      return p.id[a] != p.id[b] ? p.id[a] < p.id[b] : a < b;
+    });
+    for (std::size_t k = 1; k < n; ++k)
+      if (p.id[order[k]] == p.id[order[k - 1]])
+        fail("ParticleIDs", order[k], "repeats the ID of row " + std::to_string(order[k - 1]));
+  }
+  const double t_end = params.get_double("time.end");
+  if (!std::isfinite(ic.time)) params.fail("ic.file", path + ": Header/Time is not finite");
+  // time.end = 0 with a file at t = 0 asks for the forces of the initial state only.
+  if (ic.time >= t_end && !(ic.time == 0 && t_end == 0)) {
+    std::ostringstream msg;
+    msg << path << ": Header/Time = " << ic.time << " is not before time.end = " << t_end;
+    params.fail("ic.file", msg.str());
+  }
+}
+
+// Refuses a particle number whose arrays cannot fit in this machine's memory, before
+// anything is allocated.  About 600 bytes a particle: the particle arrays (~240 B), the
+// tree, neighbour work space and the integrator's half-step copies.
+void check_memory_for(const Params& params) {
+  const std::int64_t n = params.get_int("ic.particles");
+  if (n <= 0) return;
+  constexpr double kBytesPerParticle = 600.0;
+  const double need = kBytesPerParticle * static_cast<double>(n);
+  const double have = static_cast<double>(sysconf(_SC_PHYS_PAGES)) * static_cast<double>(sysconf(_SC_PAGE_SIZE));
+  if (have > 0 && need > have) {
+    std::ostringstream msg;
+    msg << "ic.particles = " << n << " needs about " << std::setprecision(3) << need / 1e9
+        << " GB of memory (" << kBytesPerParticle << " bytes per particle); this machine has " << have / 1e9 << " GB";
+    params.fail("ic.particles", msg.str());
+  }
+}
+
 }  // namespace
 
 double initial_h_guess(double mass, double density, double hfact) {
@@ -149,11 +216,14 @@ double u_from_pressure(const Params& params, double pressure, double density) {
 
 InitialConditions make_initial_conditions(const Params& params) {
   const std::string& gen = params.get_string("ic.generator");
+  if (gen != "file") check_memory_for(params);
   InitialConditions ic;
   if (gen == "file") {
     const std::string& path = params.get_string("ic.file");
     if (path.empty()) params.fail("ic.file", "ic.generator = \"file\" needs a file name");
     ic = read_initial_conditions(path);
+    ic.particles.resize(ic.particles.pos.size());
+    check_file_particles(path, ic, params);
   } else if (gen == "sod") {
     ic = make_sod(params);
   } else if (gen == "sedov") {

@@ -1,8 +1,11 @@
 // emden command line: run a simulation, write initial conditions, list parameters.
 #include <omp.h>
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -18,18 +21,38 @@ namespace {
 
 const char* kUsage =
     "usage:\n"
-    "  emden run PARAMS.toml [--set KEY=VALUE]... [--restart FILE]\n"
+    "  emden run PARAMS.toml [--set KEY=VALUE]... [--restart FILE] [--overwrite]\n"
     "  emden ic PARAMS.toml -o FILE.hdf5 [--set KEY=VALUE]...\n"
     "  emden --list-params      every parameter with its default, unit and meaning (markdown)\n"
-    "  emden --help | --version\n"
+    "  emden --help | --version    (emden run --help, emden ic --help: one command's usage)\n"
     "\n"
     "--set section.key=value overrides one parameter (value in TOML syntax; anything that is\n"
     "not valid TOML is taken as a string), e.g. --set time.end=0.5 --set output.dir=runs/x\n"
     "Exit status: 0 done, 1 run failed, 2 bad input, 128+N after signal N (checkpoint written).\n";
 
+const char* kRunUsage =
+    "usage: emden run PARAMS.toml [--set KEY=VALUE]... [--restart FILE] [--overwrite]\n"
+    "\n"
+    "Runs the problem PARAMS.toml describes, writing snapshots, energy.txt, summary.json and\n"
+    "restart files into output.dir.\n"
+    "  --set KEY=VALUE   override one parameter (TOML value), e.g. --set time.end=0.5; repeatable\n"
+    "  --restart FILE    continue from a restart file; writes into FILE's folder unless\n"
+    "                    --set output.dir is given; the physics parameters must match the file's\n"
+    "  --overwrite       replace another run's files in output.dir (= --set output.overwrite=true)\n"
+    "Exit status: 0 done, 1 run failed, 2 bad input, 128+N after signal N.\n";
+
+const char* kIcUsage =
+    "usage: emden ic PARAMS.toml -o FILE.hdf5 [--set KEY=VALUE]...\n"
+    "\n"
+    "Writes the initial conditions PARAMS.toml describes (after any relaxation stage), with\n"
+    "their densities and forces, to FILE.hdf5 in the snapshot layout; the file can be read back\n"
+    "with ic.generator = \"file\".\n"
+    "Exit status: 0 done, 1 failed, 2 bad input.\n";
+
 struct Cli {
   std::string command, params_file, output, restart;
   std::vector<std::string> overrides;
+  bool help = false;
 };
 
 Cli parse_cli(int argc, char** argv) {
@@ -46,11 +69,13 @@ Cli parse_cli(int argc, char** argv) {
     else if (a.rfind("--set=", 0) == 0) c.overrides.push_back(a.substr(6));
     else if (a == "--restart") c.restart = value("--restart");
     else if (a == "-o" || a == "--output") c.output = value("-o");
+    else if (a == "--overwrite") c.overrides.push_back("output.overwrite=true");
+    else if (a == "--help" || a == "-h") c.help = true;
     else if (!a.empty() && a[0] == '-') throw emden::InputError("unknown option '" + a + "' (try emden --help)");
     else if (c.params_file.empty()) c.params_file = a;
     else throw emden::InputError("unexpected argument '" + a + "'");
   }
-  if (c.params_file.empty()) throw emden::InputError("'" + c.command + "' needs a parameter file");
+  if (c.params_file.empty() && !c.help) throw emden::InputError("'" + c.command + "' needs a parameter file");
   return c;
 }
 
@@ -86,19 +111,37 @@ int main(int argc, char** argv) {
     const Cli cli = parse_cli(argc, argv);
     if (cli.command != "run" && cli.command != "ic")
       throw emden::InputError("unknown command '" + cli.command + "' (try emden --help)");
+    if (cli.help) {
+      std::fputs(cli.command == "run" ? kRunUsage : kIcUsage, stdout);
+      return 0;
+    }
+    // Until the run loop starts, SIGINT/SIGTERM/SIGHUP stop at once (nothing to save yet).
+    emden::install_signal_handlers();
     const emden::Params params = emden::Params::load(cli.params_file, cli.overrides);
 
     if (cli.command == "ic") {
       if (cli.output.empty()) throw emden::InputError("'ic' needs -o FILE.hdf5");
       if (!cli.restart.empty()) throw emden::InputError("'ic' does not take --restart");
+      // Refuse an output that cannot be written before generating anything.
+      namespace fs = std::filesystem;
+      const fs::path out(cli.output);
+      const fs::path parent = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+      std::error_code ec;
+      if (fs::is_directory(out, ec)) throw emden::InputError("-o " + cli.output + ": is a folder");
+      if (!fs::is_directory(parent, ec) || ::access(parent.c_str(), W_OK) != 0)
+        throw emden::InputError("-o " + cli.output + ": cannot write into folder '" + parent.string() + "'");
       emden::Simulation sim(params);
       sim.start(emden::make_initial_conditions(params));
-      sim.write_snapshot_file(cli.output);
+      try {
+        sim.write_snapshot_file(cli.output);
+      } catch (const emden::InputError&) {
+        throw;
+      } catch (const std::exception& e) {
+        throw emden::InputError(std::string("-o: ") + e.what());
+      }
       std::fprintf(stderr, "emden: wrote %zu particles to %s\n", sim.particles().size(), cli.output.c_str());
       return 0;
     }
-    // From here a SIGINT/SIGTERM is honoured at the end of the next step (checkpoint, 128+N).
-    emden::install_signal_handlers();
     emden::Simulation sim(params);
     if (!cli.restart.empty()) sim.restart(cli.restart);
     else sim.start(emden::make_initial_conditions(params));

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "util/signals.hpp"
+#include <unistd.h>
 
 namespace emden {
 
@@ -49,10 +50,20 @@ constexpr double kTimeEps = 1e-12;
 
 // The first multiple of `interval` after time t (multiples, not accumulated sums, so that
 // 10 x 0.1 lands on 1 exactly), clamped onto t_end when within rounding of it.
+// The multiple k * interval as the double nearest its 15-digit decimal value, so that
+// output times equal the same numbers written in a parameter file (3 x 0.1 is 0.3, not
+// 0.30000000000000004): a run to time.end = 0.3 and a run to 0.5 then share the step
+// that lands on 0.3, and a restart from the first continues as the second.
+double decimal_multiple(double k, double interval) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.15g", k * interval);
+  return std::strtod(buf, nullptr);
+}
+
 double next_multiple(double t, double interval, double t_end, double eps) {
   double k = std::floor(t / interval + eps) + 1.0;
-  double next = k * interval;
-  if (next <= t + eps * std::max(1.0, std::abs(t))) next = (k + 1.0) * interval;
+  double next = decimal_multiple(k, interval);
+  if (next <= t + eps * std::max(1.0, std::abs(t))) next = decimal_multiple(k + 1.0, interval);
   if (std::abs(next - t_end) <= eps * std::max(1.0, std::abs(t_end))) next = t_end;
   return next;
 }
@@ -83,6 +94,7 @@ void Simulation::start(InitialConditions ic) {
   if (gravity_ && box_.periodic)
     params_.fail("gravity.enabled", "self-gravity with periodic boundaries is not supported yet");
   if (p_.size() == 0) params_.fail("ic.generator", "the initial conditions hold no particles");
+  check_neighbour_number();
   // The generators start every particle at viscosity.alpha; without a switch it stays there.
   if (hydro_settings_.viscosity_switch == ViscositySwitch::None)
     std::fill(p_.alpha.begin(), p_.alpha.end(), hydro_settings_.alpha);
@@ -100,6 +112,20 @@ void Simulation::start(InitialConditions ic) {
   checkpoint_index_ = 0;
   particle_updates_ = 0;
   e_tot0_ = energies().tot;
+}
+
+void Simulation::check_neighbour_number() const {
+  // h = hfact (m/rho)^(1/3) puts (4 pi / 3) (zeta hfact)^3 neighbours inside the kernel
+  // support zeta h; with fewer particles than that h grows without bound.
+  const double z = kernel_.support() * hydro_settings_.hfact;
+  const double n_neigh = 4.0 * M_PI / 3.0 * z * z * z;
+  if (static_cast<double>(p_.size()) < n_neigh + 1.0) {
+    std::ostringstream msg;
+    msg << "the initial conditions hold " << p_.size() << " particles, fewer than the kernel's neighbour number "
+        << std::setprecision(3) << n_neigh << " + 1 (sph.kernel = " << kernel_.name() << ", sph.hfact = "
+        << hydro_settings_.hfact << "): use more particles or a smaller sph.hfact";
+    params_.fail(params_.get_string("ic.generator") == "file" ? "ic.file" : "ic.particles", msg.str());
+  }
 }
 
 std::vector<std::size_t> Simulation::compute_forces(double dt_prev) {
@@ -150,11 +176,21 @@ void Simulation::relax(const Relaxation& rx) {
   compute_forces(0.0);
   double t = 0.0;
   std::int64_t steps = 0;
+  const double interval = params_.get_double("output.progress_interval");
+  const Clock::time_point relax_start = Clock::now();
+  Clock::time_point last_line = relax_start;
+  std::fprintf(stderr, "emden: relaxing the initial conditions for t = %g (fixed entropy, damped velocities)\n", rx.time);
   while (t < rx.time * (1 - 1e-12)) {
     const double dt = std::min(timestep(), rx.time - t);
     step(dt);
     t += dt;
     ++steps;
+    if (interval <= 0 || seconds_since(last_line) >= interval) {
+      last_line = Clock::now();
+      const double wall = seconds_since(relax_start);
+      std::fprintf(stderr, "emden: relaxing: t = %.4g / %.4g  step %lld  dt %.3e  ETA %.0f s\n", t, rx.time,
+                   static_cast<long long>(steps), dt, t > 0 ? wall * (rx.time - t) / t : 0.0);
+    }
     const double damp = std::exp(-rx.damping * dt);
     for (std::size_t i = 0; i < n; ++i) p_.vel[i] *= damp;
     hold_entropy();
@@ -182,12 +218,22 @@ double Simulation::timestep() const {
   const double fe = params_.get_double("time.energy_factor");
   double dt = INFINITY;
   const std::size_t n = p_.size();
+  // Force criterion dt = f sqrt(l / |a|) with l the length on which the force varies: h
+  // for the whole acceleration when the softening follows h; with a fixed softening eps,
+  // h for the hydrodynamic part and eps for gravity (Power et al. 2003; GADGET-4).
+  const double eps_fixed = gravity_ ? gravity_softening_ : 0.0;
 #pragma omp parallel for reduction(min : dt) schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     const double h = p_.h[i];
     double dti = C * h / std::max(p_.vsig_max[i], 1e-300);
-    const double a = norm(p_.acc[i]);
-    if (a > 0) dti = std::min(dti, f * std::sqrt(h / a));
+    if (eps_fixed > 0) {
+      const double ah = norm(p_.acc[i] - p_.acc_grav[i]), ag = norm(p_.acc_grav[i]);
+      if (ah > 0) dti = std::min(dti, f * std::sqrt(h / ah));
+      if (ag > 0) dti = std::min(dti, f * std::sqrt(eps_fixed / ag));
+    } else {
+      const double a = norm(p_.acc[i]);
+      if (a > 0) dti = std::min(dti, f * std::sqrt(h / a));
+    }
     if (fe > 0 && p_.dudt[i] < 0 && p_.u[i] > 0) dti = std::min(dti, fe * p_.u[i] / -p_.dudt[i]);
     dt = std::min(dt, dti);
   }
@@ -217,6 +263,13 @@ void Simulation::step(double dt) {
         p_.alpha[i] = std::min(std::max(p_.alpha[i], hydro_settings_.alpha_min), hydro_settings_.alpha_max);
       }
     }
+  }
+  // A predicted u below zero would give a negative pressure in the force loop.
+  if (evolve_u) {
+    std::vector<std::size_t> neg;
+    for (std::size_t i = 0; i < n; ++i)
+      if (p_.u[i] < 0) neg.push_back(i);
+    if (!neg.empty()) throw_negative_u(neg);
   }
   // The tree build reorders the particles: apply the same order to the half-step values.
   const std::vector<std::size_t> order = compute_forces(dt);
@@ -279,17 +332,35 @@ void Simulation::check_support_fits_box() const {
 }
 
 void Simulation::check_finite() const {
-  std::vector<std::size_t> bad;
+  std::vector<std::size_t> bad, negative_u;
+  const bool evolve_u = eos_.evolves_u();
   for (std::size_t i = 0; i < p_.size(); ++i) {
     const bool ok = std::isfinite(norm2(p_.pos[i])) && std::isfinite(norm2(p_.vel[i])) &&
                     std::isfinite(p_.u[i]) && std::isfinite(p_.h[i]) && std::isfinite(norm2(p_.acc[i]));
     if (!ok) bad.push_back(i);
+    else if (evolve_u && p_.u[i] < 0) negative_u.push_back(i);
   }
-  if (bad.empty()) return;
+  auto first_ids = [&](const std::vector<std::size_t>& v, std::ostringstream& msg) {
+    for (std::size_t k = 0; k < std::min<std::size_t>(v.size(), 5); ++k) msg << " " << p_.id[v[k]];
+  };
+  if (!bad.empty()) {
+    std::ostringstream msg;
+    msg << "non-finite values at step " << step_ << ", time " << time_ << " in " << bad.size()
+        << " particles; first IDs:";
+    first_ids(bad, msg);
+    throw RunFailure(msg.str());
+  }
+  if (!negative_u.empty()) throw_negative_u(negative_u);
+}
+
+void Simulation::throw_negative_u(const std::vector<std::size_t>& neg) const {
+  // A negative u means the step was too long for the expansion (pdV) rate: no floor is
+  // applied (it would create energy); the run stops.  time.energy_factor limits such steps.
   std::ostringstream msg;
-  msg << "non-finite values at step " << step_ << ", time " << time_ << " in " << bad.size()
-      << " particles; first IDs:";
-  for (std::size_t k = 0; k < std::min<std::size_t>(bad.size(), 5); ++k) msg << " " << p_.id[bad[k]];
+  msg << "negative internal energy at step " << step_ << ", time " << time_ << " in " << neg.size()
+      << " particles (u = " << p_.u[neg[0]] << " for the first); set time.energy_factor (e.g. 0.3) to "
+      << "limit the step by u / |du/dt|; first IDs:";
+  for (std::size_t k = 0; k < std::min<std::size_t>(neg.size(), 5); ++k) msg << " " << p_.id[neg[k]];
   throw RunFailure(msg.str());
 }
 
@@ -329,31 +400,62 @@ void Simulation::write_checkpoint() {
   st.time = time_;
   st.dt = dt_next_;
   st.step = step_;
+  st.run_id = run_id_;
+  // Every clock holds the *next* output time, so that a file written at an output time
+  // (the checkpoint timer included) continues from it.
   st.clocks = {{"dt_prev", dt_prev_}, {"next_snapshot", next_snapshot_}, {"next_checkpoint", next_checkpoint_},
-               {"next_energy", next_energy_}, {"e_tot0", e_tot0_}};
+               {"next_energy", next_energy_}, {"e_tot0", e_tot0_}, {"e_rel_max", e_rel_max_}};
   st.counters = {{"snapshot_index", snapshot_index_}, {"checkpoint_index", checkpoint_index_ + 1},
                  {"particle_updates", particle_updates_}};
   const std::string path = numbered(out_dir_, "restart", checkpoint_index_);
   write_restart(path, p_, snapshot_meta(), st);
   ++checkpoint_index_;
-  // Keep the newest two restart files.
-  std::vector<std::string> restarts;
-  for (const auto& e : fs::directory_iterator(out_dir_)) {
-    const std::string name = e.path().filename().string();
-    if (name.rfind("restart_", 0) == 0 && e.path().extension() == ".hdf5") restarts.push_back(e.path().string());
+  last_checkpoint_step_ = step_;
+  // Keep the newest two restart files of this run.
+  if (folder_) folder_->prune_restart_files_below(checkpoint_index_ - 2);
+}
+
+const std::vector<std::string>& Simulation::restart_changeable_keys() {
+  static const std::vector<std::string> keys = {
+      "time.end", "time.max_steps", "output.dir", "output.snapshot_interval", "output.checkpoint_interval",
+      "output.energy_interval", "output.progress_interval", "output.overwrite", "run.threads", "ic.file"};
+  return keys;
+}
+
+void Simulation::check_restart_parameters(const std::string& file,
+                                          const std::vector<std::pair<std::string, std::string>>& stored) const {
+  const auto& free_keys = restart_changeable_keys();
+  std::map<std::string, std::string> was(stored.begin(), stored.end());
+  std::ostringstream diff;
+  int ndiff = 0;
+  for (const auto& [key, now] : params_.resolved()) {
+    if (std::find(free_keys.begin(), free_keys.end(), key) != free_keys.end()) continue;
+    const auto it = was.find(key);
+    if (it == was.end()) continue;  // a key newer than the file
+    if (it->second == now) continue;
+    std::string where = params_.origin(key);
+    diff << (ndiff++ ? "; " : "") << key << " = " << now << " (" << where << ") but " << it->second
+         << " in the file";
   }
-  std::sort(restarts.begin(), restarts.end());
-  for (std::size_t k = 0; k + 2 < restarts.size(); ++k) fs::remove(restarts[k]);
+  if (ndiff)
+    throw InputError(file + ": the parameters differ from the run's physics: " + diff.str() +
+                     "; a restart continues the same run (only time.end, time.max_steps, output.*, run.threads "
+                     "and ic.file may change)");
 }
 
 void Simulation::restart(const std::string& file) {
   SnapshotMeta meta;
   RestartState st;
   read_restart(file, p_, meta, st);
+  check_restart_parameters(file, meta.parameters);
   box_ = meta.box;
+  if (gravity_ && box_.periodic)
+    params_.fail("gravity.enabled", "self-gravity with periodic boundaries is not supported yet");
   time_ = st.time;
   dt_next_ = st.dt;
   step_ = st.step;
+  run_id_ = st.run_id;
+  restart_file_ = file;
   auto clock = [&](const char* k) {
     auto it = st.clocks.find(k);
     if (it == st.clocks.end()) throw InputError(file + ": restart file lacks clock '" + std::string(k) + "'");
@@ -369,37 +471,47 @@ void Simulation::restart(const std::string& file) {
   next_checkpoint_ = clock("next_checkpoint");
   next_energy_ = clock("next_energy");
   e_tot0_ = clock("e_tot0");
+  e_rel_max_ = st.clocks.count("e_rel_max") ? st.clocks.at("e_rel_max") : 0.0;
   snapshot_index_ = counter("snapshot_index");
   checkpoint_index_ = counter("checkpoint_index");
   particle_updates_ = counter("particle_updates");
-  // A changed output interval takes effect from the restart time.
+  check_neighbour_number();
+
+  const double t_scale = std::max(std::abs(t_end_), 1e-300);
+  if (!(t_end_ > time_ + kTimeEps * t_scale)) {
+    std::ostringstream msg;
+    msg << "time.end = " << t_end_ << " is not after the time of the restart file " << file << " (t = "
+        << std::setprecision(17) << time_ << "): nothing to run";
+    params_.fail("time.end", msg.str());
+  }
+  // Output clocks: a changed interval or end time takes effect from the restart time;
+  // unchanged ones keep the stored clocks (bitwise continuation).
+  std::map<std::string, std::string> was(meta.parameters.begin(), meta.parameters.end());
+  auto changed = [&](const char* key) {
+    const auto it = was.find(key);
+    return it == was.end() || it->second != render_value(params_.value(key));
+  };
+  const bool end_changed = changed("time.end");
+  const double snap_dt = params_.get_double("output.snapshot_interval");
   const double ckpt_dt = params_.get_double("output.checkpoint_interval");
-  if (ckpt_dt <= 0) next_checkpoint_ = INFINITY;
-  // Keep energy.txt rows up to the restart step only (the rest is re-run).
-  const fs::path energy = fs::path(out_dir_) / "energy.txt";
-  if (fs::exists(energy)) {
-    std::ifstream in(energy);
-    std::ostringstream kept;
-    std::string line;
-    while (std::getline(in, line)) {
-      if (line.empty() || line[0] == '#') { kept << line << "\n"; continue; }
-      std::istringstream ls(line);
-      double t;
-      long long s;
-      if (ls >> t >> s && s <= step_) kept << line << "\n";
-    }
-    const fs::path tmp = energy.string() + ".tmp";
-    { std::ofstream out(tmp); out << kept.str(); }
-    fs::rename(tmp, energy);
+  const double energy_dt = params_.get_double("output.energy_interval");
+  const double eps = kTimeEps * t_scale;
+  if (end_changed || changed("output.snapshot_interval") || !(next_snapshot_ > time_ + eps))
+    next_snapshot_ = snap_dt > 0 ? next_multiple(time_, snap_dt, t_end_, 1e-9) : t_end_;
+  if (end_changed || changed("output.checkpoint_interval") || !(next_checkpoint_ > time_ + eps))
+    next_checkpoint_ = ckpt_dt > 0 ? next_multiple(time_, ckpt_dt, t_end_, 1e-9) : INFINITY;
+  if (end_changed || changed("output.energy_interval") || !(next_energy_ > time_ + eps))
+    next_energy_ = energy_dt > 0 ? next_multiple(time_, energy_dt, t_end_, 1e-9) : time_;
+  // Without --set output.dir, continue in the folder that holds the file.
+  if (params_.origin("output.dir") != "--set") {
+    const fs::path parent = fs::path(file).parent_path();
+    out_dir_ = parent.empty() ? "." : parent.string();
   }
 }
 
 void Simulation::open_energy_file(bool append) {
-  const fs::path path = fs::path(out_dir_) / "energy.txt";
-  if (append && fs::exists(path)) return;
-  std::ofstream out(path, std::ios::trunc);
-  if (!out) throw InputError(path.string() + ": cannot write");
-  out << "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max\n";
+  energy_log_.open((fs::path(out_dir_) / "energy.txt").string(),
+                   "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max", append);
 }
 
 void Simulation::write_energy_row() {
@@ -408,42 +520,76 @@ void Simulation::write_energy_row() {
   double alpha_max = 0;
   for (double a : p_.alpha) alpha_max = std::max(alpha_max, a);
   const double rel = e_tot0_ != 0 ? (e.tot - e_tot0_) / std::abs(e_tot0_) : 0.0;
-  std::ofstream out(fs::path(out_dir_) / "energy.txt", std::ios::app);
+  e_rel_max_ = std::max(e_rel_max_, std::abs(rel));
+  std::ostringstream out;
   out << std::setprecision(16) << time_ << " " << step_ << " " << std::setprecision(10) << dt_prev_ << " "
       << std::setprecision(16) << e.kin << " " << e.therm << " " << e.pot << " " << e.tot << " "
       << e.momentum.x << " " << e.momentum.y << " " << e.momentum.z << " " << e.angular_momentum.x << " "
       << e.angular_momentum.y << " " << e.angular_momentum.z << " " << std::setprecision(6) << rel << " "
-      << alpha_max << "\n";
+      << alpha_max;
+  energy_log_.write_line(out.str());
 }
 
 void Simulation::write_summary(double wall_s) const {
   const fs::path path = fs::path(out_dir_) / "summary.json";
   const fs::path tmp = path.string() + ".tmp";
+  // JSON has no NaN or infinity: such values are written as null.
+  auto num = [](double v) {
+    std::ostringstream o;
+    if (std::isfinite(v)) o << std::setprecision(10) << v;
+    else o << "null";
+    return o.str();
+  };
   {
     std::ofstream out(tmp);
     const Energies e = energies();
-    out << std::setprecision(10) << "{\n"
+    out << "{\n"
         << "  \"steps\": " << step_ << ",\n"
-        << "  \"time\": " << time_ << ",\n"
+        << "  \"time\": " << num(time_) << ",\n"
         << "  \"particles\": " << p_.size() << ",\n"
-        << "  \"wall_s\": " << wall_s << ",\n"
+        << "  \"wall_s\": " << num(wall_s) << ",\n"
         << "  \"particle_updates\": " << particle_updates_ << ",\n"
-        << "  \"updates_per_second\": " << (wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0) << ",\n"
+        << "  \"updates_per_second\": " << num(wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0) << ",\n"
         << "  \"threads\": " << omp_get_max_threads() << ",\n"
         << "  \"h_iterations_per_particle\": "
-        << (density_calls_ ? static_cast<double>(h_iterations_) / (static_cast<double>(density_calls_) * p_.size()) : 0.0) << ",\n"
+        << num(density_calls_ ? static_cast<double>(h_iterations_) / (static_cast<double>(density_calls_) * p_.size()) : 0.0) << ",\n"
         << "  \"h_bisections\": " << h_bisections_ << ",\n"
-        << "  \"mean_neighbours\": " << (density_calls_ ? neighbours_sum_ / density_calls_ : 0.0) << ",\n"
-        << "  \"energy_rel_error_final\": " << (e_tot0_ != 0 ? (e.tot - e_tot0_) / std::abs(e_tot0_) : 0.0) << ",\n"
+        << "  \"mean_neighbours\": " << num(density_calls_ ? neighbours_sum_ / density_calls_ : 0.0) << ",\n"
+        << "  \"energy_rel_error_final\": " << num(e_tot0_ != 0 ? (e.tot - e_tot0_) / std::abs(e_tot0_) : 0.0) << ",\n"
+        << "  \"energy_rel_error_max\": " << num(e_rel_max_) << ",\n"
+        << "  \"run_id\": \"" << run_id_ << "\",\n"
         << "  \"phases\": {";
     bool first = true;
     for (const auto& [k, v] : phase_s_) {
-      out << (first ? "\n" : ",\n") << "    \"" << k << "\": " << v;
+      out << (first ? "\n" : ",\n") << "    \"" << k << "\": " << num(v);
       first = false;
     }
     out << "\n  }\n}\n";
+    out.flush();
+    if (!out) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw RunFailure(tmp.string() + ": cannot write");
+    }
   }
   fs::rename(tmp, path);
+}
+
+std::string Simulation::eta_text() {
+  // The rate of simulated time over the last ~20 s of wall time (a collapse slows down
+  // by orders of magnitude: the average since the start is no guide), and no ETA at all
+  // while the step is still falling fast.
+  const double wall = seconds_since(wall_start_);
+  rate_samples_.push_back({wall, time_, dt_prev_});
+  while (rate_samples_.size() > 2 && rate_samples_[1][0] < wall - 20.0) rate_samples_.erase(rate_samples_.begin());
+  if (rate_samples_.size() > 64) rate_samples_.erase(rate_samples_.begin());
+  const auto& a = rate_samples_.front();
+  const double dwall = wall - a[0], dsim = time_ - a[1];
+  if (rate_samples_.size() < 2 || !(dwall > 0) || !(dsim > 0)) return "ETA unknown";
+  if (dt_prev_ < 0.5 * a[2]) return "ETA unknown (dt falling)";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "ETA %.0f s", (t_end_ - time_) * dwall / dsim);
+  return buf;
 }
 
 void Simulation::progress_line(bool final_line) {
@@ -452,16 +598,66 @@ void Simulation::progress_line(bool final_line) {
   last_progress_ = Clock::now();
   const double wall = seconds_since(wall_start_);
   const double rate = wall > 0 ? (particle_updates_ - updates_at_start_) / wall : 0.0;
-  const double done = time_ - sim_t_start_;
-  const double eta = done > 0 ? wall * (t_end_ - time_) / done : 0.0;
-  std::fprintf(stderr, "emden: t = %.6g / %.6g  step %lld  dt %.3e  %.3g updates/s  ETA %.0f s%s\n", time_,
-               t_end_, static_cast<long long>(step_), dt_prev_, rate, eta, final_line ? "  (done)" : "");
+  const std::string eta = final_line ? "(done)" : eta_text();
+  std::fprintf(stderr, "emden: t = %.6g / %.6g  step %lld  dt %.3e  %.3g updates/s  %s\n", time_, t_end_,
+               static_cast<long long>(step_), dt_prev_, rate, eta.c_str());
+}
+
+void Simulation::print_end_summary(double wall_s) const {
+  const double rate = wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0;
+  std::fprintf(stderr,
+               "emden: finished t = %.6g: %lld steps, wall %.1f s, %.3g particle updates/s, max |dE/E| = %.2e\n",
+               time_, static_cast<long long>(step_), wall_s, rate, e_rel_max_);
+  std::fprintf(stderr,
+               "emden: %s holds snapshot_0000..%04lld.hdf5 (with .xmf), energy.txt, summary.json, newest "
+               "restart_%04lld.hdf5\n",
+               out_dir_.c_str(), static_cast<long long>(std::max<std::int64_t>(0, snapshot_index_ - 1)),
+               static_cast<long long>(std::max<std::int64_t>(0, checkpoint_index_ - 1)));
+}
+
+void Simulation::prepare_output_folder() {
+  try {
+    folder_ = std::make_unique<RunFolder>(out_dir_);
+  } catch (const InputError& e) {
+    params_.fail("output.dir", e.what());
+  }
+  const std::vector<std::string> files = folder_->run_files();
+  const bool overwrite = params_.get_bool("output.overwrite");
+  bool ours = false;
+  if (!restart_file_.empty()) {
+    // The folder belongs to this run if it last held this run's lock; a restart file
+    // from before run ids existed belongs to the folder it lies in.
+    if (run_id_.empty() || run_id_ == "unknown") {
+      std::error_code ec;
+      ours = fs::equivalent(fs::path(restart_file_).parent_path().empty() ? "." : fs::path(restart_file_).parent_path(),
+                            out_dir_, ec);
+    } else {
+      ours = folder_->previous_run_id() == run_id_;
+    }
+  }
+  if (!files.empty() && !ours) {
+    if (!overwrite) {
+      std::ostringstream msg;
+      msg << "folder '" << out_dir_ << "' holds another run's files (" << files.size() << ": " << files.front()
+          << (files.size() > 1 ? ", ..." : "") << "); choose another output.dir, continue that run with --restart, "
+          << "or replace its files with --overwrite (output.overwrite = true)";
+      params_.fail("output.dir", msg.str());
+    }
+    folder_->remove_run_files();
+  }
+  if (run_id_.empty() || run_id_ == "unknown") run_id_ = new_run_id();
+  folder_->claim(run_id_);
+  if (!restart_file_.empty()) {
+    // Re-run from the restart step: later energy rows and later restart files of this run go.
+    folder_->remove_restart_files_from(checkpoint_index_);
+    EnergyLog::trim_after_step((fs::path(out_dir_) / "energy.txt").string(), step_);
+  }
 }
 
 int Simulation::run() {
-  std::error_code ec;
-  fs::create_directories(out_dir_, ec);
-  if (ec || !fs::is_directory(out_dir_)) params_.fail("output.dir", "cannot create folder '" + out_dir_ + "'");
+  prepare_output_folder();
+  // From here a signal is honoured at the end of a step with a checkpoint.
+  defer_signals();
   wall_start_ = last_progress_ = Clock::now();
   sim_t_start_ = time_;
   updates_at_start_ = particle_updates_;
@@ -470,7 +666,7 @@ int Simulation::run() {
   const double energy_dt = params_.get_double("output.energy_interval");
   const double dt_min = params_.get_double("time.dt_min");
   const std::int64_t max_steps = params_.get_int("time.max_steps");
-  const bool fresh = step_ == 0 && snapshot_index_ == 0;
+  const bool fresh = restart_file_.empty();
 
   open_energy_file(!fresh);
   if (fresh) {
@@ -520,21 +716,26 @@ int Simulation::run() {
       next_snapshot_ = snap_dt > 0 ? next_multiple(time_, snap_dt, t_end_, 1e-9) : t_end_;
     }
     if (std::isfinite(next_checkpoint_) && time_ >= next_checkpoint_ - kTimeEps * t_scale) {
-      write_checkpoint();
+      // Advance the clock first: the file must hold the next checkpoint time, not its own.
       next_checkpoint_ = next_multiple(time_, ckpt_dt, t_end_, 1e-9);
+      write_checkpoint();
     }
     progress_line(false);
     if (const int sig = pending_signal()) {
-      write_checkpoint();
+      if (last_checkpoint_step_ != step_) write_checkpoint();
       write_summary(seconds_since(wall_start_));
-      std::fprintf(stderr, "emden: signal %d at step %lld, time %.6g: checkpoint written, stopping\n", sig,
-                   static_cast<long long>(step_), time_);
+      energy_log_.close();
+      std::fprintf(stderr, "emden: signal %d at step %lld, time %.6g: checkpoint %s written, stopping\n", sig,
+                   static_cast<long long>(step_), time_, numbered(out_dir_, "restart", checkpoint_index_ - 1).c_str());
       return 128 + sig;
     }
   }
-  write_checkpoint();
+  if (last_checkpoint_step_ != step_) write_checkpoint();
   progress_line(true);
-  write_summary(seconds_since(wall_start_));
+  const double wall = seconds_since(wall_start_);
+  write_summary(wall);
+  energy_log_.close();
+  print_end_summary(wall);
   return 0;
 }
 

@@ -7,6 +7,7 @@
 // conductivity) are evaluated with velocities and energies predicted to the end of the step.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <map>
 #include <memory>
@@ -15,6 +16,7 @@
 
 #include "gravity/gravity.hpp"
 #include "ics/initial_conditions.hpp"
+#include "io/run_folder.hpp"
 #include "io/snapshot.hpp"
 #include "sph/eos.hpp"
 #include "sph/hydro.hpp"
@@ -22,14 +24,10 @@
 #include "sph/particles.hpp"
 #include "tree/octree.hpp"
 #include "util/box.hpp"
+#include "util/errors.hpp"
 #include "util/params.hpp"
 
 namespace emden {
-
-// A run that cannot go on (non-finite values, time-step collapse): exit status 1.
-struct RunFailure : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
 
 struct Energies {
   double kin = 0, therm = 0, pot = 0, tot = 0;
@@ -42,12 +40,21 @@ class Simulation {
 
   // Start from initial conditions at their time (computes the forces of t = 0).
   void start(InitialConditions ic);
-  // Continue from a restart file written by write_checkpoint().
+  // Continue from a restart file written by write_checkpoint(), however it was written
+  // (timer, signal, end of run).  Only reads and checks: InputError if the file is
+  // corrupt, if the physics parameters differ from the file's (every key except those
+  // in restart_changeable_keys()), or if time.end is not after the restart time.  Without
+  // `--set output.dir` the run continues in the folder that holds the file.
   void restart(const std::string& file);
 
   // Runs to time.end writing every output; returns the exit status (0, or 128+N after
-  // a signal once a checkpoint is written).  Throws RunFailure / InputError.
+  // a signal once a checkpoint is written).  Takes the output folder's lock first and
+  // refuses (InputError) a folder holding another run's files unless output.overwrite.
+  // Throws RunFailure / InputError.
   int run();
+
+  // Keys that may differ between a restart file and the parameters that continue it.
+  static const std::vector<std::string>& restart_changeable_keys();
 
   // One KDK step of size dt (the caller picks dt); exposed for tests.
   void step(double dt);
@@ -71,15 +78,22 @@ class Simulation {
   void write_snapshot_file(const std::string& path) const;
 
  private:
+  void prepare_output_folder();
+  void check_neighbour_number() const;
+  void check_restart_parameters(const std::string& file,
+                                const std::vector<std::pair<std::string, std::string>>& stored) const;
   void write_snapshot_numbered();
   void write_checkpoint();
   void write_energy_row();
   void write_summary(double wall_s) const;
   void progress_line(bool final_line);
   void check_finite() const;
+  [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;
   void check_support_fits_box() const;
   void relax(const Relaxation& rx);
   void open_energy_file(bool append);
+  std::string eta_text();
+  void print_end_summary(double wall_s) const;
 
   Params params_;
   Kernel kernel_;
@@ -100,7 +114,15 @@ class Simulation {
   std::int64_t snapshot_index_ = 0, checkpoint_index_ = 0;
   std::int64_t particle_updates_ = 0;
   double e_tot0_ = 0.0;
+  double e_rel_max_ = 0.0;  // max |E_tot - E_tot(0)| / |E_tot(0)| over the energy rows
   std::string out_dir_;
+  std::string run_id_;            // identity of this run (restart files, output folder lock)
+  std::string restart_file_;      // the file continued from ("" for a fresh run)
+  std::int64_t last_checkpoint_step_ = -1;
+  std::unique_ptr<RunFolder> folder_;  // lock and ownership of out_dir_, held while running
+  EnergyLog energy_log_;
+  // recent (wall s, simulation time, dt) samples for an honest ETA
+  std::vector<std::array<double, 3>> rate_samples_;
 
   // timing
   std::map<std::string, double> phase_s_;

@@ -1,5 +1,7 @@
 #include "io/hdf5_util.hpp"
 
+#include <algorithm>
+
 namespace emden::h5 {
 
 void quiet() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
@@ -23,6 +25,18 @@ std::string take_error_message() {
   // The innermost message is the most specific; the outermost names the operation.
   std::string s = msgs.back();
   if (msgs.size() > 1 && msgs.front() != s) s = msgs.front() + " (" + s + ")";
+  // Error messages are one line: HDF5's low-level write errors embed a ctime() date with
+  // its newline and a long dump of the write call; keep the errno text only.
+  const std::size_t em = s.find("error message = '");
+  if (em != std::string::npos) {
+    const std::size_t b = em + 17, e = s.find('\'', b);
+    std::size_t cut = std::min({s.find(", "), s.find("time = "), em});
+    while (cut > 0 && (s[cut - 1] == ' ' || s[cut - 1] == ':' || s[cut - 1] == '(')) --cut;
+    if (e != std::string::npos) s = s.substr(0, cut) + ": " + s.substr(b, e - b);
+  }
+  for (char& c : s)
+    if (c == '\n' || c == '\r') c = ' ';
+  if (std::count(s.begin(), s.end(), '(') > std::count(s.begin(), s.end(), ')')) s += ")";
   return s;
 }
 
@@ -76,6 +90,12 @@ void Id::close(const std::string& what) {
 Id create_file(const std::string& path) {
   Id fapl(check_id(H5Pcreate(H5P_FILE_ACCESS), "H5Pcreate"));
   check_err(H5Pset_fclose_degree(fapl, H5F_CLOSE_STRONG), "H5Pset_fclose_degree");
+  // The file is assembled in memory (core driver) and written to disk as a whole on
+  // close.  With the default sec2 driver, a write that fails (ENOSPC, EFBIG) leaves
+  // HDF5 1.10 with a file it can neither close nor forget, and the library's exit handler
+  // then crashes (H5F__close_cb); a failed core-driver close releases the file cleanly.
+  // Cost: one file's size of memory while it is written.
+  check_err(H5Pset_fapl_core(fapl, 16 << 20, /*backing_store=*/1), "H5Pset_fapl_core");
   return Id(check_id(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl),
                      "cannot create HDF5 file"));
 }

@@ -505,7 +505,47 @@ static_assert(sizeof(Particles) == kRestartArrays * sizeof(std::vector<double>),
               "Particles changed: add the new field to the restart arrays in src/io/snapshot.cpp "
               "(restarts must carry every field)");
 
-bool reserved_restart_name(const std::string& s) { return s == "time" || s == "dt" || s == "step"; }
+bool reserved_restart_name(const std::string& s) {
+  return s == "time" || s == "dt" || s == "step" || s == "run_id" || s == "StateChecksum";
+}
+
+// Restart files carry a checksum of every array and of the state attributes, checked on
+// reading, so that a corrupted file is refused instead of giving a silently different run.
+// FNV-1a (64 bit) over the little-endian bytes of the values as stored.
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "restart checksums assume little-endian memory");
+std::uint64_t fnv1a64(const void* data, std::size_t bytes, std::uint64_t h = 1469598103934665603ull) {
+  const auto* b = static_cast<const unsigned char*>(data);
+  for (std::size_t k = 0; k < bytes; ++k) h = (h ^ b[k]) * 1099511628211ull;
+  return h;
+}
+template <class T>
+std::string checksum_text(const std::vector<T>& v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "fnv1a64:%016llx",
+                static_cast<unsigned long long>(fnv1a64(v.data(), v.size() * sizeof(T))));
+  return buf;
+}
+// The state attributes in one canonical text (hex floats: exact).
+std::string state_checksum_text(const RestartState& st) {
+  std::string text;
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "time=%a dt=%a step=%lld run_id=", st.time, st.dt, static_cast<long long>(st.step));
+  text += buf + st.run_id;
+  for (const auto& [k, v] : st.clocks) {
+    std::snprintf(buf, sizeof buf, "=%a;", v);
+    text += " " + k + buf;
+  }
+  for (const auto& [k, v] : st.counters) text += " " + k + "=" + std::to_string(v) + ";";
+  std::snprintf(buf, sizeof buf, "fnv1a64:%016llx", static_cast<unsigned long long>(fnv1a64(text.data(), text.size())));
+  return buf;
+}
+template <class T>
+void verify_checksum(hid_t g, const char* name, const std::vector<T>& v) {
+  h5::Id d(h5::check_id(H5Dopen2(g, name, H5P_DEFAULT), std::string("cannot open Restart/") + name));
+  if (!h5::has_attr(d, "Checksum")) throw h5::Error(std::string("Restart/") + name + " has no Checksum attribute");
+  if (h5::read_attr_string(d, "Checksum") != checksum_text(v))
+    throw h5::Error(std::string("checksum mismatch in Restart/") + name + ": the file is corrupted");
+}
 
 void write_restart_group(hid_t file, const Particles& p, const RestartState& st) {
   const std::size_t n = p.size();
@@ -528,14 +568,24 @@ void write_restart_group(hid_t file, const Particles& p, const RestartState& st)
   h5::write_attr_double(g, "time", st.time);
   h5::write_attr_double(g, "dt", st.dt);
   h5::write_attr_i64(g, "step", st.step);
+  h5::write_attr_string(g, "run_id", st.run_id.empty() ? "unknown" : st.run_id);
   for (const auto& [k, v] : st.clocks) h5::write_attr_double(g, k, v);
   for (const auto& [k, v] : st.counters) h5::write_attr_i64(g, k, v);
-  for (const auto& a : kVecArrays)
-    h5::write_dataset(g, a.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, (p.*a.member).data(), {n, 3});
-  for (const auto& a : kDoubleArrays)
-    h5::write_dataset(g, a.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, (p.*a.member).data(), {n});
-  h5::write_dataset(g, "id", H5T_STD_U64LE, H5T_NATIVE_UINT64, p.id.data(), {n});
-  h5::write_dataset(g, "nneigh", H5T_STD_I32LE, H5T_NATIVE_INT, p.nneigh.data(), {n});
+  RestartState canon = st;
+  if (canon.run_id.empty()) canon.run_id = "unknown";
+  h5::write_attr_string(g, "StateChecksum", state_checksum_text(canon));
+  for (const auto& a : kVecArrays) {
+    h5::Id d = h5::write_dataset(g, a.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, (p.*a.member).data(), {n, 3});
+    h5::write_attr_string(d, "Checksum", checksum_text(p.*a.member));
+  }
+  for (const auto& a : kDoubleArrays) {
+    h5::Id d = h5::write_dataset(g, a.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, (p.*a.member).data(), {n});
+    h5::write_attr_string(d, "Checksum", checksum_text(p.*a.member));
+  }
+  h5::Id di = h5::write_dataset(g, "id", H5T_STD_U64LE, H5T_NATIVE_UINT64, p.id.data(), {n});
+  h5::write_attr_string(di, "Checksum", checksum_text(p.id));
+  h5::Id dn = h5::write_dataset(g, "nneigh", H5T_STD_I32LE, H5T_NATIVE_INT, p.nneigh.data(), {n});
+  h5::write_attr_string(dn, "Checksum", checksum_text(p.nneigh));
 }
 
 std::string attr_literal(hid_t g, const h5::AttrInfo& a, bool& ok) {
@@ -695,6 +745,8 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
         if (a.name == "time") s.time = h5::read_attr_double(g, a.name);
         else if (a.name == "dt") s.dt = h5::read_attr_double(g, a.name);
         else if (a.name == "step") s.step = h5::read_attr_i64s(g, a.name)[0];
+        else if (a.name == "run_id") s.run_id = h5::read_attr_string(g, a.name);
+        else if (a.name == "StateChecksum") continue;
         else if (a.kind == h5::AttrKind::Float) s.clocks[a.name] = h5::read_attr_double(g, a.name);
         else if (a.kind == h5::AttrKind::Integer) s.counters[a.name] = h5::read_attr_i64s(g, a.name)[0];
       }
@@ -713,6 +765,13 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
         if (!h5::has_link(g, req)) throw h5::Error(std::string("missing dataset Restart/") + req);
       read_col(g, "Restart", "id", n, H5T_NATIVE_UINT64, q.id);
       read_col(g, "Restart", "nneigh", n, H5T_NATIVE_INT, q.nneigh);
+      if (!h5::has_attr(g, "StateChecksum")) throw h5::Error("missing attribute Restart/StateChecksum");
+      if (h5::read_attr_string(g, "StateChecksum") != state_checksum_text(s))
+        throw h5::Error("checksum mismatch in the attributes of Restart (time, step, clocks): the file is corrupted");
+      for (const auto& a : kVecArrays) verify_checksum(g, a.name, q.*a.member);
+      for (const auto& a : kDoubleArrays) verify_checksum(g, a.name, q.*a.member);
+      verify_checksum(g, "id", q.id);
+      verify_checksum(g, "nneigh", q.nneigh);
     }
     p = std::move(q);
     meta = std::move(m);

@@ -17,8 +17,10 @@
 //                gravity Potential and GravityAcceleration; each with attributes
 //                Description, Units and GADGET-4's a_scaling, h_scaling, length_scaling,
 //                mass_scaling, velocity_scaling, to_cgs.
-// Restart files add /Restart: every Particles array bit-exact under its C++ name, and
-// attributes time, dt (double), step (int64), every clock (double) and counter (int64).
+// Restart files add /Restart: every Particles array bit-exact under its C++ name, each
+// with a Checksum attribute (FNV-1a 64 of its bytes), and attributes time, dt (double),
+// step (int64), run_id (string), every clock (double) and counter (int64), and
+// StateChecksum over those; read_restart refuses a file whose checksums do not match.
 //
 // Every file is written to "<path>.tmp", flushed to disk and renamed over <path>, so a
 // crash never leaves a partial file and an existing file is replaced only by a complete one.
@@ -72,6 +74,7 @@ InitialConditions read_initial_conditions(const std::string& path);
 struct RestartState {
   double time = 0, dt = 0;
   std::int64_t step = 0;
+  std::string run_id;                            // identity of the run (output folder ownership)
   std::map<std::string, double> clocks;          // next output times, reference energy, ...
   std::map<std::string, std::int64_t> counters;  // snapshot index, particle updates, ...
 };

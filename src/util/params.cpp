@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -57,8 +59,12 @@ std::string render_value(const ParamValue& v) {
     std::string operator()(bool b) const { return b ? "true" : "false"; }
     std::string operator()(std::int64_t i) const { return std::to_string(i); }
     std::string operator()(double d) const {
+      // The shortest of 15, 16 or 17 digits that reads back as the same double.
       char buf[64];
-      std::snprintf(buf, sizeof buf, "%.17g", d);
+      for (int digits = 15; digits <= 17; ++digits) {
+        std::snprintf(buf, sizeof buf, "%.*g", digits, d);
+        if (std::strtod(buf, nullptr) == d) break;
+      }
       std::string s(buf);
       if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // keep it a TOML float
       return s;
@@ -113,6 +119,10 @@ Params Params::load(const std::string& file, const std::vector<std::string>& ove
   Params p;
   p.file_ = file;
   {
+    // An ifstream opens a directory without complaint and reads it as an empty file.
+    std::error_code ec;
+    if (std::filesystem::is_directory(file, ec))
+      throw InputError(file + ": is a folder, not a parameter file");
     std::ifstream probe(file);
     if (!probe) throw InputError(file + ": cannot open parameter file");
   }

@@ -1,19 +1,46 @@
 #include "util/signals.hpp"
 
+#include <unistd.h>
+
 #include <csignal>
+#include <cstring>
+#include <initializer_list>
 
 namespace emden {
 
 namespace {
 volatile std::sig_atomic_t g_signal = 0;
-extern "C" void on_signal(int sig) { g_signal = sig; }
+volatile std::sig_atomic_t g_deferred = 0;
+
+// Async-signal-safe: only write(2) and _exit(2).
+void say(const char* s) {
+  const ssize_t r = write(STDERR_FILENO, s, std::strlen(s));
+  (void)r;
+}
+
+extern "C" void on_signal(int sig) {
+  if (g_deferred) {
+    g_signal = sig;
+    return;
+  }
+  const char* name = sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP" : "signal";
+  say("emden: ");
+  say(name);
+  say(" before the first step: no checkpoint to write yet (nothing written), stopping\n");
+  _exit(128 + sig);
+}
 }  // namespace
 
 void install_signal_handlers() {
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
+  struct sigaction sa;
+  std::memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
 }
 
+void defer_signals() { g_deferred = 1; }
 int pending_signal() { return g_signal; }
 void clear_pending_signal() { g_signal = 0; }
 

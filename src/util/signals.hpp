@@ -1,11 +1,19 @@
-// SIGINT/SIGTERM are turned into a request that the run loop honours at the end of a step
-// (write a checkpoint, then exit 128+N).  The flag is process-wide by nature of signals.
+// SIGINT, SIGTERM and SIGHUP (a batch job losing its terminal) stop a run.  The flag is
+// process-wide by nature of signals; it is the only mutable global in emden.
+//
+// Two modes:
+//  - immediate (from start-up until the run loop begins): there is no state worth a
+//    checkpoint yet (initial conditions, relaxation), so the handler prints one line and
+//    leaves at once with status 128+N; nothing in output.dir has been written yet.
+//  - deferred (the run loop): the handler only records the signal; the loop honours it at
+//    the end of the step (writes a checkpoint, then exits 128+N).
 #pragma once
 
 namespace emden {
 
-void install_signal_handlers();
-int pending_signal();  // 0 if none
+void install_signal_handlers();   // immediate mode
+void defer_signals();             // switch to deferred mode (a pending signal is kept)
+int pending_signal();             // 0 if none
 void clear_pending_signal();
 
 }  // namespace emden
