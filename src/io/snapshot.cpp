@@ -481,29 +481,26 @@ void check_only_gas(hid_t file, bool has_header) {
 
 // ------------------------------------------------------------------ restart arrays
 
-struct DoubleArray { const char* name; std::vector<double> Particles::*member; };
-struct VecArray { const char* name; std::vector<Vec3> Particles::*member; };
-
-const DoubleArray kDoubleArrays[] = {
-    {"mass", &Particles::mass},         {"u", &Particles::u},
-    {"h", &Particles::h},               {"alpha", &Particles::alpha},
-    {"rho", &Particles::rho},           {"omega", &Particles::omega},
-    {"pressure", &Particles::pressure}, {"cs", &Particles::cs},
-    {"divv", &Particles::divv},         {"curlv", &Particles::curlv},
-    {"ddivv_dt", &Particles::ddivv_dt}, {"vsig_max", &Particles::vsig_max},
-    {"zeta", &Particles::zeta},         {"dudt", &Particles::dudt},
-    {"dalpha_dt", &Particles::dalpha_dt}, {"potential", &Particles::potential},
+// Restart files hold every field of EMDEN_PARTICLE_FIELDS (sph/particles.hpp) bit-exact,
+// under its C++ name, with these file and memory types.
+template <class T> struct RestartType;
+template <> struct RestartType<double> {
+  static hid_t file() { return H5T_IEEE_F64LE; }
+  static hid_t mem() { return H5T_NATIVE_DOUBLE; }
 };
-const VecArray kVecArrays[] = {
-    {"pos", &Particles::pos}, {"vel", &Particles::vel},
-    {"acc", &Particles::acc}, {"acc_grav", &Particles::acc_grav},
+template <> struct RestartType<Vec3> {  // N x 3 doubles
+  static hid_t file() { return H5T_IEEE_F64LE; }
+  static hid_t mem() { return H5T_NATIVE_DOUBLE; }
 };
-// + id (uint64) and nneigh (int32).
-constexpr std::size_t kRestartArrays =
-    sizeof(kDoubleArrays) / sizeof(kDoubleArrays[0]) + sizeof(kVecArrays) / sizeof(kVecArrays[0]) + 2;
-static_assert(sizeof(Particles) == kRestartArrays * sizeof(std::vector<double>),
-              "Particles changed: add the new field to the restart arrays in src/io/snapshot.cpp "
-              "(restarts must carry every field)");
+template <> struct RestartType<std::uint64_t> {
+  static hid_t file() { return H5T_STD_U64LE; }
+  static hid_t mem() { return H5T_NATIVE_UINT64; }
+};
+template <> struct RestartType<int> {
+  static hid_t file() { return H5T_STD_I32LE; }
+  static hid_t mem() { return H5T_NATIVE_INT; }
+};
+static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 must be three packed doubles");
 
 bool reserved_restart_name(const std::string& s) {
   return s == "time" || s == "dt" || s == "step" || s == "run_id" || s == "StateChecksum";
@@ -549,10 +546,7 @@ void verify_checksum(hid_t g, const char* name, const std::vector<T>& v) {
 
 void write_restart_group(hid_t file, const Particles& p, const RestartState& st) {
   const std::size_t n = p.size();
-  for (const auto& a : kDoubleArrays) require_size((p.*a.member).size(), n, a.name);
-  for (const auto& a : kVecArrays) require_size((p.*a.member).size(), n, a.name);
-  require_size(p.id.size(), n, "id");
-  require_size(p.nneigh.size(), n, "nneigh");
+  p.for_each_field([&](const char* name, const auto& a) { require_size(a.size(), n, name); });
   for (const auto& [k, v] : st.clocks) {
     (void)v;
     if (k.empty() || reserved_restart_name(k) || st.counters.count(k))
@@ -574,18 +568,12 @@ void write_restart_group(hid_t file, const Particles& p, const RestartState& st)
   RestartState canon = st;
   if (canon.run_id.empty()) canon.run_id = "unknown";
   h5::write_attr_string(g, "StateChecksum", state_checksum_text(canon));
-  for (const auto& a : kVecArrays) {
-    h5::Id d = h5::write_dataset(g, a.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, (p.*a.member).data(), {n, 3});
-    h5::write_attr_string(d, "Checksum", checksum_text(p.*a.member));
-  }
-  for (const auto& a : kDoubleArrays) {
-    h5::Id d = h5::write_dataset(g, a.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, (p.*a.member).data(), {n});
-    h5::write_attr_string(d, "Checksum", checksum_text(p.*a.member));
-  }
-  h5::Id di = h5::write_dataset(g, "id", H5T_STD_U64LE, H5T_NATIVE_UINT64, p.id.data(), {n});
-  h5::write_attr_string(di, "Checksum", checksum_text(p.id));
-  h5::Id dn = h5::write_dataset(g, "nneigh", H5T_STD_I32LE, H5T_NATIVE_INT, p.nneigh.data(), {n});
-  h5::write_attr_string(dn, "Checksum", checksum_text(p.nneigh));
+  p.for_each_field([&](const char* name, const auto& a) {
+    using T = typename std::decay_t<decltype(a)>::value_type;
+    const std::vector<hsize_t> dims = std::is_same_v<T, Vec3> ? std::vector<hsize_t>{n, 3} : std::vector<hsize_t>{n};
+    h5::Id d = h5::write_dataset(g, name, RestartType<T>::file(), RestartType<T>::mem(), a.data(), dims);
+    h5::write_attr_string(d, "Checksum", checksum_text(a));
+  });
 }
 
 std::string attr_literal(hid_t g, const h5::AttrInfo& a, bool& ok) {
@@ -753,25 +741,16 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
       for (const char* req : {"time", "dt", "step"})
         if (!h5::has_attr(g, req)) throw h5::Error(std::string("missing attribute Restart/") + req);
       std::size_t n = kAnyN;
-      for (const auto& a : kVecArrays) {
-        if (!h5::has_link(g, a.name)) throw h5::Error(std::string("missing dataset Restart/") + a.name);
-        read_vec(g, "Restart", a.name, n, q.*a.member);
-      }
-      for (const auto& a : kDoubleArrays) {
-        if (!h5::has_link(g, a.name)) throw h5::Error(std::string("missing dataset Restart/") + a.name);
-        read_col(g, "Restart", a.name, n, H5T_NATIVE_DOUBLE, q.*a.member);
-      }
-      for (const char* req : {"id", "nneigh"})
-        if (!h5::has_link(g, req)) throw h5::Error(std::string("missing dataset Restart/") + req);
-      read_col(g, "Restart", "id", n, H5T_NATIVE_UINT64, q.id);
-      read_col(g, "Restart", "nneigh", n, H5T_NATIVE_INT, q.nneigh);
+      q.for_each_field([&](const char* name, auto& a) {
+        using T = typename std::decay_t<decltype(a)>::value_type;
+        if (!h5::has_link(g, name)) throw h5::Error(std::string("missing dataset Restart/") + name);
+        if constexpr (std::is_same_v<T, Vec3>) read_vec(g, "Restart", name, n, a);
+        else read_col(g, "Restart", name, n, RestartType<T>::mem(), a);
+      });
       if (!h5::has_attr(g, "StateChecksum")) throw h5::Error("missing attribute Restart/StateChecksum");
       if (h5::read_attr_string(g, "StateChecksum") != state_checksum_text(s))
         throw h5::Error("checksum mismatch in the attributes of Restart (time, step, clocks): the file is corrupted");
-      for (const auto& a : kVecArrays) verify_checksum(g, a.name, q.*a.member);
-      for (const auto& a : kDoubleArrays) verify_checksum(g, a.name, q.*a.member);
-      verify_checksum(g, "id", q.id);
-      verify_checksum(g, "nneigh", q.nneigh);
+      q.for_each_field([&](const char* name, const auto& a) { verify_checksum(g, name, a); });
     }
     p = std::move(q);
     meta = std::move(m);

@@ -17,7 +17,7 @@
 //                gravity Potential and GravityAcceleration; each with attributes
 //                Description, Units and GADGET-4's a_scaling, h_scaling, length_scaling,
 //                mass_scaling, velocity_scaling, to_cgs.
-// Restart files add /Restart: every Particles array bit-exact under its C++ name, each
+// Restart files add /Restart: every field of EMDEN_PARTICLE_FIELDS bit-exact under its C++ name, each
 // with a Checksum attribute (FNV-1a 64 of its bytes), and attributes time, dt (double),
 // step (int64), run_id (string), every clock (double) and counter (int64), and
 // StateChecksum over those; read_restart refuses a file whose checksums do not match.

@@ -1,6 +1,11 @@
 // Gas particles stored as a structure of arrays: one contiguous array per field, so
 // each loop streams only the fields it touches and the arrays can be reordered along
 // a space-filling curve for cache locality.
+//
+// EMDEN_PARTICLE_FIELDS is the one list of fields (as SPH-EXA's field registry): the
+// struct members, resize(), permute(), the restart files (src/io/snapshot.cpp) and, later,
+// MPI packing all iterate over it, so a new field is one line here.
+//   X(type, name, value of a new element, description)
 #pragma once
 
 #include <cstddef>
@@ -11,46 +16,58 @@
 
 namespace emden {
 
+#define EMDEN_PARTICLE_FIELDS(X)                                                               \
+  /* --- primary state (what initial conditions and restarts must provide) --- */              \
+  X(Vec3, pos, Vec3(), "position")                                                             \
+  X(Vec3, vel, Vec3(), "velocity")                                                             \
+  X(double, mass, 0.0, "mass")                                                                 \
+  X(double, u, 0.0, "specific internal energy")                                                \
+  X(std::uint64_t, id, 0, "unique particle ID (survives reordering)")                          \
+  X(double, h, 0.0, "smoothing length (kernel scale h, support = zeta h)")                     \
+  X(double, alpha, 0.0, "artificial-viscosity coefficient (time-dependent switch)")            \
+  /* --- derived each step --- */                                                             \
+  X(double, rho, 0.0, "SPH density")                                                           \
+  X(double, omega, 1.0, "grad-h term Omega_i = 1 - dh/drho sum_j m_j dW/dh")                   \
+  X(double, pressure, 0.0, "pressure from the equation of state")                              \
+  X(double, cs, 0.0, "sound speed")                                                            \
+  X(double, divv, 0.0, "velocity divergence")                                                  \
+  X(double, curlv, 0.0, "|curl v|")                                                            \
+  X(double, ddivv_dt, 0.0, "time derivative of div v (Cullen & Dehnen switch)")                \
+  X(double, vsig_max, 0.0, "maximum signal speed over neighbours")                             \
+  X(double, zeta, 0.0, "gravity grad-h term (Price & Monaghan 2007, eq. 34)")                  \
+  X(int, nneigh, 0, "number of neighbours within the support radius")                          \
+  X(Vec3, acc, Vec3(), "total acceleration (hydro + gravity)")                                 \
+  X(Vec3, acc_grav, Vec3(), "gravitational part of acc")                                       \
+  X(double, dudt, 0.0, "du/dt")                                                                \
+  X(double, dalpha_dt, 0.0, "d alpha/dt (Morris & Monaghan switch)")                           \
+  X(double, potential, 0.0, "specific gravitational potential")
+
 struct Particles {
-  // --- primary state (what initial conditions and restarts must provide) ---
-  std::vector<Vec3> pos;        // position
-  std::vector<Vec3> vel;        // velocity
-  std::vector<double> mass;     // mass
-  std::vector<double> u;        // specific internal energy
-  std::vector<std::uint64_t> id;  // unique particle ID (survives reordering)
-  std::vector<double> h;        // smoothing length (kernel scale h, support = zeta*h)
-  std::vector<double> alpha;    // artificial-viscosity coefficient (time-dependent switch)
-
-  // --- derived each step ---
-  std::vector<double> rho;       // SPH density
-  std::vector<double> omega;     // grad-h term Omega_i = 1 - dh/drho * sum_j m_j dW/dh
-  std::vector<double> pressure;  // pressure from the equation of state
-  std::vector<double> cs;        // sound speed
-  std::vector<double> divv;      // velocity divergence
-  std::vector<double> curlv;     // |curl v|
-  std::vector<double> ddivv_dt;  // time derivative of div v (Cullen & Dehnen switch)
-  std::vector<double> vsig_max;  // maximum signal speed over neighbours
-  std::vector<double> zeta;      // gravity grad-h term (Price & Monaghan 2007, eq. 34)
-  std::vector<int> nneigh;       // number of neighbours within the support radius
-
-  std::vector<Vec3> acc;         // total acceleration (hydro + gravity)
-  std::vector<Vec3> acc_grav;    // gravitational part of acc
-  std::vector<double> dudt;      // du/dt
-  std::vector<double> dalpha_dt; // d alpha/dt (Morris & Monaghan switch)
-  std::vector<double> potential; // specific gravitational potential
+#define EMDEN_DECLARE_FIELD(T, name, init, doc) std::vector<T> name;
+  EMDEN_PARTICLE_FIELDS(EMDEN_DECLARE_FIELD)
+#undef EMDEN_DECLARE_FIELD
 
   std::size_t size() const { return pos.size(); }
 
-  void resize(std::size_t n) {
-    pos.resize(n); vel.resize(n); mass.resize(n); u.resize(n); id.resize(n); h.resize(n);
-    alpha.resize(n);
-    rho.resize(n); omega.resize(n, 1.0); pressure.resize(n); cs.resize(n); divv.resize(n);
-    curlv.resize(n); ddivv_dt.resize(n); vsig_max.resize(n); zeta.resize(n); nneigh.resize(n);
-    acc.resize(n); acc_grav.resize(n); dudt.resize(n); dalpha_dt.resize(n); potential.resize(n);
-  }
+  // Every array to length n; new elements get the field's initial value.
+  void resize(std::size_t n);
 
   // Reorder every array so that new index k holds old index order[k].
   void permute(const std::vector<std::size_t>& order);
+
+  // Calls f(name, array) for every field, in the list's order.
+  template <class F>
+  void for_each_field(F&& f) {
+#define EMDEN_VISIT_FIELD(T, name, init, doc) f(#name, name);
+    EMDEN_PARTICLE_FIELDS(EMDEN_VISIT_FIELD)
+#undef EMDEN_VISIT_FIELD
+  }
+  template <class F>
+  void for_each_field(F&& f) const {
+#define EMDEN_VISIT_FIELD(T, name, init, doc) f(#name, name);
+    EMDEN_PARTICLE_FIELDS(EMDEN_VISIT_FIELD)
+#undef EMDEN_VISIT_FIELD
+  }
 };
 
 }  // namespace emden
