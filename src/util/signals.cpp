@@ -20,8 +20,14 @@ void say(const char* s) {
 
 extern "C" void on_signal(int sig) {
   if (g_deferred) {
-    g_signal = sig;
-    return;
+    if (g_signal == 0) {
+      g_signal = sig;
+      say("emden: signal received: a restart file is written at the end of this step (signal again to stop "
+          "at once without one)\n");
+      return;
+    }
+    say("emden: second signal: stopping at once, no restart file written for the current step\n");
+    _exit(128 + sig);
   }
   const char* name = sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP" : "signal";
   say("emden: ");

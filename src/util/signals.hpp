@@ -6,7 +6,8 @@
 //    checkpoint yet (initial conditions, relaxation), so the handler prints one line and
 //    leaves at once with status 128+N; nothing in output.dir has been written yet.
 //  - deferred (the run loop): the handler only records the signal; the loop honours it at
-//    the end of the step (writes a checkpoint, then exits 128+N).
+//    the end of the step (writes a checkpoint, then exits 128+N).  A second signal while
+//    the first is pending leaves at once (the previous restart files stay valid).
 #pragma once
 
 namespace emden {
