@@ -1,5 +1,5 @@
 // Sedov-Taylor blast: uniform periodic gas (make_uniform) with ic.blast_energy added as
-// internal energy to the particles nearest the centre of the box, kernel weighted.
+// internal energy to the particles nearest the centre of the box, weighted by the run's kernel.
 #include <algorithm>
 #include <cmath>
 #include <utility>
@@ -32,7 +32,8 @@ InitialConditions make_sedov(const Params& params) {
 
   // Kernel support halfway between the last heated particle and the next one, so every
   // heated particle has a positive weight and the next has none.
-  const Kernel kernel("cubic");
+  // The run's own kernel (sph.kernel), so the deposit has the shape the SPH sums use.
+  const Kernel kernel(params.get_string("sph.kernel"));
   const double r_last = d[k - 1].first;
   double r_support = k < n ? 0.5 * (r_last + d[k].first) : 1.01 * r_last;
   if (!(r_support > 0.0)) r_support = 1.0;  // a single particle at the centre

@@ -93,11 +93,14 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
   const int ngroups = static_cast<int>(groups.size());
-  std::int64_t total_iter = 0, total_bisect = 0, total_neigh = 0;
+  std::int64_t total_iter = 0, total_bisect = 0, total_neigh = 0, total_unconv = 0;
   int max_iter = 0;
+  const int max_evals = std::max(1, s_.h_max_iterations);
+  std::vector<int> unconverged;  // particle indices (merged from the threads, then sorted)
 
-#pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh) reduction(max : max_iter)
+#pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh, total_unconv) reduction(max : max_iter)
   {
+    std::vector<int> my_unconverged;
     struct Near {
       Vec3 d;  // x_i - x_j (minimum image)
       double r2;
@@ -185,11 +188,12 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
 
         // Newton-Raphson on f(h) = rho_sum(h) - m (hfact/h)^3, safeguarded by a bracket
         // [lo, hi] that every evaluation tightens: f < 0 means h is too small.  When Newton
-        // leaves the bracket (or is slow) the step bisects, so the solve always converges.
+        // leaves the bracket (or is slow) the step bisects.  At most h_max_iterations
+        // evaluations: a particle not converged by then is counted in DensityStats.
         // The sums of the last evaluated h are kept: it is within the tolerance of the root.
         double h = p.h[i] > 0 ? p.h[i] : 0.1;
         double lo = 0.0, hi_b = std::numeric_limits<double>::infinity();
-        bool bisected = false;
+        bool bisected = false, done = false;
         int it = 0;
         DensitySums s;
         for (;; ++it) {
@@ -198,23 +202,35 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
           const double f = s.rho - rho_h;
           const double df = s.drho_dh + 3.0 * rho_h / h;
           if (f < 0) lo = std::max(lo, h); else hi_b = std::min(hi_b, h);
-          double h_new;
-          const bool newton_ok = df > 0 && it < s_.h_max_iterations;
-          h_new = newton_ok ? h - f / df : h;
-          if (!newton_ok || !(h_new > lo && h_new < hi_b)) {
+          // Newton's step if it stays in the bracket.  Not bracketed yet (the first steps
+          // from a poor guess), also the fixed-point step h = hfact (m/rho(h))^(1/3) within a
+          // factor 4, whichever goes further (from h 100x too small Newton alone grows h by
+          // only 4/3 per step); bracketed and Newton outside it, bisection.
+          const bool bracketed = std::isfinite(hi_b) && lo > 0;
+          const double h_fp = s.rho > 0 ? s_.hfact * std::cbrt(mi / s.rho) : 4.0 * h;
+          double h_new = df > 0 ? h - f / df : -1.0;
+          const bool newton_in = h_new > lo && h_new < hi_b;
+          if (!bracketed) {
+            const double fp = f < 0 ? std::min(4.0 * h, std::max(1.26 * h, h_fp))
+                                    : std::max(0.25 * h, std::min(0.79 * h, h_fp));
+            if (!newton_in) h_new = fp;
+            else h_new = f < 0 ? std::max(h_new, std::min(4.0 * h, h_fp)) : std::min(h_new, std::max(0.25 * h, h_fp));
+          } else if (!newton_in) {
             bisected = bisected || it >= 1;
-            if (std::isfinite(hi_b) && lo > 0) h_new = 0.5 * (lo + hi_b);
-            else if (f < 0) h_new = h * 1.26;  // grow until the root is bracketed
-            else h_new = h * 0.79;
+            h_new = 0.5 * (lo + hi_b);
           }
-          const bool done = std::abs(h_new - h) < s_.h_tolerance * h ||
-                            (std::isfinite(hi_b) && hi_b - lo < s_.h_tolerance * h);
-          if (done || it > 200) break;
+          done = std::abs(h_new - h) < s_.h_tolerance * h ||
+                 (std::isfinite(hi_b) && hi_b - lo < s_.h_tolerance * h);
+          if (done || it + 1 >= max_evals) break;
           h = h_new;
         }
         total_iter += it + 1;
         max_iter = std::max(max_iter, it + 1);
         if (bisected) ++total_bisect;
+        if (!done) {
+          ++total_unconv;
+          my_unconverged.push_back(i);
+        }
 
         const double hinv = 1.0 / h;
         const double rho = s.rho, drho_dh = s.drho_dh, dphidh = s.dphidh, divv = s.divv;
@@ -237,6 +253,10 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
         total_neigh += nn;
       }
     }
+    if (!my_unconverged.empty()) {
+#pragma omp critical(emden_unconverged)
+      unconverged.insert(unconverged.end(), my_unconverged.begin(), my_unconverged.end());
+    }
   }
   tree.refit(p, zeta);
   DensityStats st;
@@ -244,6 +264,10 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
   st.bisections = total_bisect;
   st.max_iterations = max_iter;
   st.mean_neighbours = p.size() ? static_cast<double>(total_neigh) / p.size() : 0.0;
+  st.unconverged = total_unconv;
+  std::sort(unconverged.begin(), unconverged.end());
+  for (std::size_t k = 0; k < std::min<std::size_t>(5, unconverged.size()); ++k)
+    st.unconverged_ids.push_back(p.id[unconverged[k]]);
   return st;
 }
 

@@ -31,7 +31,7 @@ enum class ViscositySwitch { None, MorrisMonaghan, CullenDehnen };
 struct HydroSettings {
   double hfact = 1.2;
   double h_tolerance = 1e-6;
-  int h_max_iterations = 30;
+  int h_max_iterations = 30;  // most evaluations of the h-rho solve per particle (>= 1)
   ViscositySwitch viscosity_switch = ViscositySwitch::CullenDehnen;
   double alpha = 1.0, alpha_min = 0.0, alpha_max = 1.0, beta = 2.0, decay = 0.1;
   bool balsara = false;
@@ -49,6 +49,11 @@ struct DensityStats {
   std::int64_t bisections = 0;  // particles that needed the bisection fallback
   int max_iterations = 0;
   double mean_neighbours = 0;
+  // Particles whose h-rho solve had not converged to h_tolerance after h_max_iterations
+  // evaluations (they keep the last h tried), and the IDs of the first <= 5 of them in
+  // particle order.  Hydro does not throw: the caller decides (Simulation: RunFailure).
+  std::int64_t unconverged = 0;
+  std::vector<std::uint64_t> unconverged_ids;
 };
 
 class Hydro {

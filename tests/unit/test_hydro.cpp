@@ -123,13 +123,17 @@ TEST(Hydro, HSolverConvergesOnClusteredParticles) {
 
 TEST(Hydro, HSolverRecoversFromTerribleGuesses) {
   HydroSetup s;
+  // 100x off and a tolerance of 1e-8 (runs use 1e-4): allow more than the default 30
+  // evaluations (a few of the 2000 need 31-40).
+  s.hs.h_max_iterations = 60;
   Hydro hydro(s.kernel, s.eos, s.hs);
   Particles p = clustered(2000, 5);
   for (std::size_t i = 0; i < p.size(); ++i) p.h[i] = (i % 2) ? 1e-4 : 3.0;  // 100x too small / large
   Box open;
   Octree tree;
   tree.build(p, open, s.kernel.support());
-  hydro.density(p, tree, 0.0);
+  const DensityStats st = hydro.density(p, tree, 0.0);
+  EXPECT_EQ(st.unconverged, 0) << "max iterations " << st.max_iterations;
   for (std::size_t i = 0; i < p.size(); ++i)
     ASSERT_NEAR(p.h[i] / (s.hs.hfact * std::cbrt(p.mass[i] / p.rho[i])), 1.0, 1e-6) << i;
 }
