@@ -461,8 +461,8 @@ TEST_P(ReferenceKernels, EveryPairwiseTermIsAntisymmetric) {
       }
       SCOPED_TRACE(GetParam() + " term " + std::to_string(term));
       ASSERT_GT(term == 2 ? escale : scale, 0.0) << "the term is not exercised";  // conduction: du/dt only
-      EXPECT_LT(norm(P), 1e-13 * scale);
-      EXPECT_LT(norm(L), 1e-12 * scale);
+      EXPECT_LE(norm(P), 1e-13 * scale);
+      EXPECT_LE(norm(L), 1e-12 * scale);
       if (term < 3) { EXPECT_LT(std::abs(dE), 1e-13 * escale); }
     }
   }
