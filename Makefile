@@ -80,8 +80,10 @@ deps:
 	  echo "  sudo apt-get install -y $(DEB_PACKAGES)"; exit 1; \
 	fi
 
-unit: $(REL)/unit_tests
-	OMP_NUM_THREADS=2 OMP_WAIT_POLICY=PASSIVE EMDEN_BIN=$(CURDIR)/bin/emden ./$(REL)/unit_tests
+# The CLI tests run bin/emden, so `make unit` builds it; tests/run_unit.sh fails the run if
+# any test skips without a documented reason (tests/unit/allowed_skips.txt).
+unit: $(REL)/unit_tests bin/emden
+	OMP_NUM_THREADS=2 OMP_WAIT_POLICY=PASSIVE EMDEN_BIN=$(CURDIR)/bin/emden bash tests/run_unit.sh ./$(REL)/unit_tests
 
 validation: bin/emden
 	PYTHON=$(PYTHON) OMP_WAIT_POLICY=PASSIVE bash tests/validation/run_all.sh
@@ -90,9 +92,12 @@ test: bin/emden $(REL)/unit_tests
 	$(MAKE) --no-print-directory unit
 	$(MAKE) --no-print-directory validation
 
+# Everything but the CLI tests (they run the release binary) and the whole-run suites that
+# take seconds at -O3 and many minutes under the sanitizers (shock tubes, EOS energy runs).
+SAN_EXCLUDE := CLI.*:SwitchShockTube.*:EosEnergy.*
 sanitize: $(SAN)/unit_tests
 	ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=print_stacktrace=1 OMP_NUM_THREADS=2 \
-	  ./$(SAN)/unit_tests --gtest_filter=-*Slow*:*CLI*
+	  bash tests/run_unit.sh ./$(SAN)/unit_tests --gtest_filter=-$(SAN_EXCLUDE)
 
 demo: bin/emden
 	PYTHON=$(PYTHON) bash tests/demo.sh

@@ -1,5 +1,7 @@
 // Bad input through the real binary (EMDEN_BIN, set by `make unit`): exit status 2 and one
 // line "emden: error: ..." naming the file, line and key; nothing already written is touched.
+// Failed runs (time-step collapse, kernel wider than half a periodic box): exit status 1 and
+// "emden: run failed: ..." with the documented message.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -29,7 +31,8 @@ class CLI : public ::testing::Test {
   void SetUp() override {
     char tmpl[] = "/tmp/emden_cli_XXXXXX";
     dir_ = mkdtemp(tmpl);
-    if (!fs::exists(emden_bin())) GTEST_SKIP() << "binary " << emden_bin() << " not built";
+    // `make unit` builds bin/emden first; a missing binary is a failure, not a skip.
+    if (!fs::exists(emden_bin())) FAIL() << "binary " << emden_bin() << " not built (run `make unit`)";
   }
   void TearDown() override { fs::remove_all(dir_); }
 
@@ -179,4 +182,28 @@ TEST_F(CLI, SignalWritesCheckpointAndExits128PlusN) {
     restart = restart || e.path().filename().string().rfind("restart_", 0) == 0;
   EXPECT_TRUE(restart);
   EXPECT_TRUE(fs::exists(dir_ + "/sig/summary.json"));
+}
+
+TEST_F(CLI, TimeStepCollapseExits1WithMessage) {
+  // Any step is below time.dt_min = 0.5: the first one aborts the run.
+  const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\nparticles = 512\npressure = 1.0\n\n"
+                                        "[time]\nend = 1.0\ndt_min = 0.5\n\n[output]\ndir = \"" + dir_ + "/out\"\n"
+                                        "progress_interval = 1e9\n");
+  const Result r = run("run " + f);
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_EQ(r.err.rfind("emden: run failed: ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("time step collapse"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("time.dt_min"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("worst IDs"), std::string::npos) << r.err;
+}
+
+TEST_F(CLI, KernelWiderThanHalfThePeriodicBoxExits1WithMessage) {
+  // 27 particles in the unit box: h = 1.2/3, support 2h = 0.8 > 0.5.
+  const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\nparticles = 27\nlattice = \"cubic\"\n\n"
+                                        "[time]\nend = 0.1\n\n[output]\ndir = \"" + dir_ + "/out\"\n");
+  const Result r = run("run " + f);
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_EQ(r.err.rfind("emden: run failed: ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("half the periodic box"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("particle "), std::string::npos) << r.err;
 }
