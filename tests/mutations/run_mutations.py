@@ -1,0 +1,219 @@
+#!/usr/bin/env python3
+"""Mutation check: apply deliberate one-line physics bugs, one at a time, to a scratch copy
+of the working tree and report whether the tests catch each (they must all be caught).
+
+    /usr/bin/python3 tests/mutations/run_mutations.py            # unit tests, fail fast
+    /usr/bin/python3 tests/mutations/run_mutations.py --full     # the whole `make test`
+    /usr/bin/python3 tests/mutations/run_mutations.py --only omega_sign,eos_polytropic_exponent
+    /usr/bin/python3 tests/mutations/run_mutations.py --list
+
+The scratch copy (default /tmp/emden_mutations) is made with `cp -a` of the tree, build/
+included, so each mutation recompiles only what it touches.  A mutation whose text is not
+found exactly once in its file is reported as NOT APPLIED (the list has gone stale), one
+that does not compile as BUILD FAILED; both count as failures of this script.
+Exit status 0 only if every selected mutation was caught.
+"""
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+# name, file, original text, mutated text, what the bug is
+MUTATIONS = [
+    # --- the five of the README
+    ("omega_sign", "src/sph/hydro.cpp",
+     "const double omega = 1.0 + h / (3.0 * rho) * drho_dh;",
+     "const double omega = 1.0 - h / (3.0 * rho) * drho_dh;",
+     "sign of the h/(3 rho) term of the grad-h factor Omega"),
+    ("zeta_term_missing", "src/sph/hydro.cpp",
+     "if (s_.gravity_grad_h) acc_gh -= ",
+     "if (false) acc_gh -= ",
+     "the grad-h gravity (zeta) force term left out"),
+    ("cd_switch_never_rises", "src/sph/hydro.cpp",
+     "if (alpha_loc > p.alpha[i]) {",
+     "if (false) {",
+     "Cullen-Dehnen alpha never jumps up to alpha_loc"),
+    ("courant_factor", "src/integrate/simulation.cpp",
+     "double dti = C * h / std::max(p_.vsig_max[i], 1e-300);",
+     "double dti = 2.0 * C * h / std::max(p_.vsig_max[i], 1e-300);",
+     "Courant step twice too long"),
+    ("eos_polytropic_exponent", "src/sph/eos.hpp",
+     "case EosType::Polytropic: return K * std::pow(rho, gamma);",
+     "case EosType::Polytropic: return K * std::pow(rho, gamma - 1.0);",
+     "polytropic EOS with exponent gamma - 1 instead of gamma"),
+    # --- the three the issue measured as passing before
+    ("mm_source_in_expansion", "src/sph/hydro.cpp",
+     "const double source = std::max(-p.divv[i], 0.0) * (s_.alpha_max - p.alpha[i]);",
+     "const double source = std::max(p.divv[i], 0.0) * (s_.alpha_max - p.alpha[i]);",
+     "Morris-Monaghan source fires in expansion instead of compression"),
+    ("cd_decay_10x_slow", "src/sph/hydro.cpp",
+     "const double tau = h / (s_.decay * vsig);",
+     "const double tau = h / (0.1 * s_.decay * vsig);",
+     "Cullen-Dehnen alpha decays ten times too slowly"),
+    ("mm_switch_never_rises", "src/sph/hydro.cpp",
+     "const double source = std::max(-p.divv[i], 0.0) * (s_.alpha_max - p.alpha[i]);",
+     "const double source = 0.0 * (s_.alpha_max - p.alpha[i]);",
+     "Morris-Monaghan alpha never rises"),
+    # --- more, in the hot loops and around them
+    ("divv_sign", "src/sph/hydro.cpp",
+     "p.divv[i] = -divv / (omega * rho);",
+     "p.divv[i] = divv / (omega * rho);",
+     "sign of div v"),
+    ("curl_no_omega", "src/sph/hydro.cpp",
+     "p.curlv[i] = norm(curl) / (omega * rho);",
+     "p.curlv[i] = norm(curl) / rho;",
+     "|curl v| without the Omega factor"),
+    ("zeta_sign", "src/sph/hydro.cpp",
+     "p.zeta[i] = s_.gravity_grad_h ? -h / (3.0 * rho)",
+     "p.zeta[i] = s_.gravity_grad_h ? h / (3.0 * rho)",
+     "sign of zeta (dh/drho)"),
+    ("beta_sign", "src/sph/hydro.cpp",
+     "qi = -0.5 * a.rho * (a.alpha * a.cs - s_.beta * w) * w;",
+     "qi = -0.5 * a.rho * (a.alpha * a.cs + s_.beta * w) * w;",
+     "sign of the beta viscosity term (particle i)"),
+    ("viscous_heating_half", "src/sph/hydro.cpp",
+     "dudt_visc += b.mass * qi * a.q_fac * vdotgrad;",
+     "dudt_visc += 0.5 * b.mass * qi * a.q_fac * vdotgrad;",
+     "viscous heating halved"),
+    ("conductivity_sign", "src/sph/hydro.cpp",
+     "dudt_cond += b.mass * s_.alpha_u * vsig_u * (a.u - b.u) * Fbar / rhobar;",
+     "dudt_cond += b.mass * s_.alpha_u * vsig_u * (b.u - a.u) * Fbar / rhobar;",
+     "conduction from cold to hot"),
+    ("conductivity_rhobar", "src/sph/hydro.cpp",
+     "const double rhobar = 0.5 * (a.rho + b.rho);",
+     "const double rhobar = a.rho;",
+     "conductivity with rho_i in place of the pair mean"),
+    ("vsig_no_beta", "src/sph/hydro.cpp",
+     "vsig_max = std::max(vsig_max, a.cs + b.cs - s_.beta * std::min(w, 0.0));",
+     "vsig_max = std::max(vsig_max, a.cs + b.cs);",
+     "signal speed without the beta |w| term"),
+    ("balsara_off", "src/sph/hydro.cpp",
+     "r.alpha *= dv / (dv + p.curlv[i] + 1e-4 * r.cs * r.hinv + 1e-300);",
+     "r.alpha *= 1.0 + 0.0 * dv;",
+     "Balsara limiter does nothing"),
+    ("cd_shear_weight", "src/sph/hydro.cpp",
+     "const double xi = dv2 / (dv2 + cv2 + 1e-300);",
+     "const double xi = 1.0 + 0.0 * cv2 * dv2;",
+     "Cullen-Dehnen shear weight xi left out"),
+    ("h_tolerance_ignored", "src/sph/hydro.cpp",
+     "if (done || it + 1 >= max_evals) break;",
+     "if (true) break;",
+     "h-rho solve stops after one evaluation"),
+    ("unconverged_not_counted", "src/sph/hydro.cpp",
+     "          ++total_unconv;\n",
+     "",
+     "unconverged h solves not reported"),
+    ("force_criterion", "src/integrate/simulation.cpp",
+     "if (a > 0) dti = std::min(dti, f * std::sqrt(h / a));",
+     "if (a > 0) dti = std::min(dti, f * std::sqrt(2.0 * h / a));",
+     "force time-step criterion with 2h"),
+    ("energy_criterion", "src/integrate/simulation.cpp",
+     "dti = std::min(dti, fe * p_.u[i] / -p_.dudt[i]);",
+     "dti = std::min(dti, 2.0 * fe * p_.u[i] / -p_.dudt[i]);",
+     "energy time-step criterion twice too long"),
+    ("eos_barotropic_stale_u", "src/sph/eos.hpp",
+     "return cs_iso * cs_iso * (std::log(rho) + hi);",
+     "return u + 0.0 * hi;",
+     "barotropic EOS returns a stale u (the old bug)"),
+    ("eos_isothermal_u_constant", "src/sph/eos.hpp",
+     "case EosType::Isothermal: return cs_iso * cs_iso * std::log(rho);",
+     "case EosType::Isothermal: return 1.5 * cs_iso * cs_iso;",
+     "isothermal u a constant (the old bookkeeping)"),
+    ("eos_barotropic_exponent", "src/sph/eos.hpp",
+     "return cs_iso * cs_iso * rho * (1.0 + std::pow(rho / rho_crit, gamma_hi - 1.0));",
+     "return cs_iso * cs_iso * rho * (1.0 + std::pow(rho / rho_crit, gamma_hi));",
+     "barotropic stiff branch with exponent gamma_hi"),
+    ("gravity_softening_one_sided", "src/gravity/gravity.cpp",
+     "  one(hj, fj, pj);",
+     "  one(hi, fj, pj);",
+     "softened pair uses h_i for both members (force and potential alike)"),
+    ("gravity_potential_factor", "src/gravity/gravity.cpp",
+     "    p.potential[i] = -G * pot;",
+     "    p.potential[i] = -0.999 * G * pot;",
+     "direct-sum potential 0.1% low (force untouched)"),
+]
+
+
+def run(cmd, cwd, log, timeout):
+    with open(log, "a") as f:
+        f.write("$ " + cmd + "\n")
+        f.flush()
+        try:
+            return subprocess.run(cmd, shell=True, cwd=cwd, stdout=f, stderr=subprocess.STDOUT,
+                                  timeout=timeout).returncode
+        except subprocess.TimeoutExpired:
+            f.write("timed out\n")
+            return 124
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--full", action="store_true", help="run the whole `make test` (slow) instead of the unit tests")
+    ap.add_argument("--only", default="", help="comma-separated mutation names")
+    ap.add_argument("--list", action="store_true", help="list the mutations and exit")
+    ap.add_argument("--scratch", default="/tmp/emden_mutations", help="scratch copy of the tree")
+    ap.add_argument("--jobs", type=int, default=2)
+    a = ap.parse_args()
+    if a.list:
+        for name, path, _, _, what in MUTATIONS:
+            print("%-28s %-30s %s" % (name, path, what))
+        return 0
+    repo = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+    chosen = [m for m in MUTATIONS if not a.only or m[0] in a.only.split(",")]
+    if a.only and len(chosen) != len(a.only.split(",")):
+        print("unknown mutation in --only", file=sys.stderr)
+        return 2
+    scratch = a.scratch
+    if os.path.exists(scratch):
+        shutil.rmtree(scratch)
+    skip = {os.path.join(repo, p) for p in ("tests/out", "runs", ".git")}
+
+    def ignore(d, names):
+        return [n for n in names if os.path.join(d, n) in skip]
+
+    shutil.copytree(repo, scratch, symlinks=True, ignore=ignore)
+    env_prefix = "OMP_NUM_THREADS=2 OMP_WAIT_POLICY=PASSIVE "
+    build = "make -j%d bin/emden build/release/unit_tests" % a.jobs
+    test = "make test" if a.full else (
+        env_prefix + "EMDEN_BIN=%s/bin/emden ./build/release/unit_tests --gtest_fail_fast --gtest_brief=1" % scratch)
+    log_dir = os.path.join(scratch, "mutation_logs")
+    os.makedirs(log_dir, exist_ok=True)
+    # The unmutated tree must build and pass first.
+    base_log = os.path.join(log_dir, "baseline.log")
+    if run(build, scratch, base_log, 3600) != 0 or run(test, scratch, base_log, 3600) != 0:
+        print("baseline (no mutation) does not build or pass: see %s" % base_log)
+        return 1
+    results = []
+    for name, path, old, new, what in chosen:
+        f = os.path.join(scratch, path)
+        text = open(f).read()
+        t0 = time.time()
+        if text.count(old) != 1:
+            results.append((name, "NOT APPLIED", 0.0, what))
+            print("%-28s NOT APPLIED (text found %d times)" % (name, text.count(old)), flush=True)
+            continue
+        open(f, "w").write(text.replace(old, new))
+        log = os.path.join(log_dir, name + ".log")
+        try:
+            if run(build, scratch, log, 3600) != 0:
+                verdict = "BUILD FAILED"
+            else:
+                verdict = "caught" if run(test, scratch, log, 3600) != 0 else "MISSED"
+        finally:
+            open(f, "w").write(text)
+            os.utime(f)  # newer than the mutated objects: the next build recompiles it
+        dt = time.time() - t0
+        results.append((name, verdict, dt, what))
+        print("%-28s %-12s %6.0f s  %s" % (name, verdict, dt, what), flush=True)
+    # Leave the scratch build unmutated.
+    run(build, scratch, os.path.join(log_dir, "final_build.log"), 3600)
+    caught = sum(1 for r in results if r[1] == "caught")
+    print("\n%d of %d mutations caught (%s); logs in %s" % (caught, len(results),
+                                                            "make test" if a.full else "unit tests", log_dir))
+    return 0 if caught == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
