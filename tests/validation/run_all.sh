@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Validation tests: run the test problems at small N and compare with analytic or
-# independent solutions.  Bounds are set from measured convergence (README, "Validation").
+# independent solutions.  Bounds come from analytic estimates or two-resolution convergence
+# checks, each said where it is set (README, "Validation").
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 PYTHON=${PYTHON:-/usr/bin/python3}
@@ -28,20 +29,87 @@ check() {  # check NAME COMMAND...
     echo "[FAIL] $name ($((SECONDS - t0)) s); last lines of $OUT/$name.log:"
     tail -n 15 "$OUT/$name.log" | sed 's/^/    /'
   fi
-  grep -E '^(L1_density|shock_radius|max_rel_energy_error|density_error|central_density|max_rel_difference)' "$OUT/$name.log" |
+  grep -E '^(L1_density|L1_velocity|L1_pressure|converges|peak_density|shock_radius|max_rel_energy_error|density_error|central_density|max_rel_difference)' "$OUT/$name.log" |
     grep -vE '^shock_radius_(shell|densest)' | sed 's/^/    /' || true
 }
 
 # Each block runs a problem, then checks it with the analysis scripts' bounds.
+# Convergence check between two runs: value(fine) <= value(coarse) * RATIO for each NAME,
+# from the 'name = value' lines the analysis scripts print.
+converges() {  # converges COARSE_LOG FINE_LOG RATIO NAME...
+  local coarse=$1 fine=$2 ratio=$3
+  shift 3
+  $PYTHON - "$coarse" "$fine" "$ratio" "$@" <<'PY'
+import sys
+def values(path):
+    out = {}
+    for line in open(path):
+        if " = " in line:
+            k, v = line.split(" = ", 1)
+            try:
+                out[k.strip()] = float(v.split()[0])
+            except ValueError:
+                pass
+    return out
+c, f = values(sys.argv[1]), values(sys.argv[2])
+ratio = float(sys.argv[3])
+ok = True
+for name in sys.argv[4:]:
+    r = f[name] / c[name]
+    good = r <= ratio
+    ok = ok and good
+    print("converges %s: coarse %.4g fine %.4g ratio %.3f (bound %.3f) %s" % (name, c[name], f[name], r, ratio, "ok" if good else "FAIL"))
+sys.exit(0 if ok else 1)
+PY
+}
+
 sod() {
-  # Left spacing 1/64 (half the default resolution): measured L1 0.0125 (README).
-  $EMDEN run params/sod.toml $QUIET --set output.dir="\"$OUT/sod\"" --set ic.spacing=0.015625 &&
-    $PYTHON analysis/sod.py "$OUT/sod/snapshot_0002.hdf5" --max-l1 "${SOD_MAX_L1:-0.015}" &&
+  # Left spacing 1/32 and 1/64 (half the default resolution).  Bounds, independent of this
+  # code's own figures:
+  #  * convergence: L1 of rho, v and P must fall by at least 2^(-1/2) when the spacing halves
+  #    (at least half order; SPH with artificial viscosity is first order at the shock and
+  #    contact, measured 0.60, 0.59, 0.54);
+  #  * L1(rho) < 0.015 at 1/64, the analytic estimate of a first-order scheme that smears the
+  #    shock (jump 0.14) and the contact (0.16) linearly over the kernel diameter 2 zeta h
+  #    (M5: zeta = 2.5, h = 1.1 x spacing): sum |jump| zeta h / 2 over the range 0.8.
+  $EMDEN run params/sod.toml $QUIET --set output.dir="\"$OUT/sod32\"" --set ic.spacing=0.03125 &&
+    $PYTHON analysis/sod.py "$OUT/sod32/snapshot_0002.hdf5" --no-plot >"$OUT/sod32.txt" &&
+    $EMDEN run params/sod.toml $QUIET --set output.dir="\"$OUT/sod\"" --set ic.spacing=0.015625 &&
+    $PYTHON analysis/sod.py "$OUT/sod/snapshot_0002.hdf5" --max-l1 "${SOD_MAX_L1:-0.015}" | tee "$OUT/sod64.txt" &&
+    converges "$OUT/sod32.txt" "$OUT/sod64.txt" 0.7071 L1_density L1_velocity L1_pressure &&
     $PYTHON analysis/energy.py "$OUT/sod/energy.txt" --max-rel-error 1e-3
 }
 sedov() {
-  $EMDEN run params/sedov.toml $QUIET --set output.dir="\"$OUT/sedov\"" --set ic.particles=32768 &&
-    $PYTHON analysis/sedov.py "$OUT/sedov/snapshot_0002.hdf5" --max-radius-error "${SEDOV_MAX_ERR:-0.03}" &&
+  # 16^3 and 32^3 particles (h halves).  Shock radius within 3% of 1.15167 (E t^2/rho)^(1/5)
+  # (at 32^3 the radial bins are ~h wide: 3% is about one bin).  Peak density against the
+  # similarity solution's (gamma+1)/(gamma-1) = 4 at the run's resolution: SPH smooths the
+  # peak over ~h, so the deficit 1 - rho_peak/4 must shrink by at least 2^(-1/2) when h halves
+  # (two-resolution convergence check), and the peak may not exceed 4 (no overshoot).
+  $EMDEN run params/sedov.toml $QUIET --set output.dir="\"$OUT/sedov16\"" --set ic.particles=4096 &&
+    $PYTHON analysis/sedov.py "$OUT/sedov16/snapshot_0002.hdf5" --no-plot >"$OUT/sedov16.txt" &&
+    $EMDEN run params/sedov.toml $QUIET --set output.dir="\"$OUT/sedov\"" --set ic.particles=32768 &&
+    $PYTHON analysis/sedov.py "$OUT/sedov/snapshot_0002.hdf5" --max-radius-error "${SEDOV_MAX_ERR:-0.03}" |
+      tee "$OUT/sedov32.txt" &&
+    $PYTHON - "$OUT/sedov16.txt" "$OUT/sedov32.txt" <<'PY' &&
+import sys
+def values(path):
+    out = {}
+    for line in open(path):
+        if " = " in line:
+            k, v = line.split(" = ", 1)
+            try:
+                out[k.strip()] = float(v.split()[0])
+            except ValueError:
+                pass
+    return out
+c, f = values(sys.argv[1]), values(sys.argv[2])
+exact = f["peak_density_exact"]
+dc, df = 1 - c["peak_density"] / exact, 1 - f["peak_density"] / exact
+ok = 0 < df <= 2 ** -0.5 * dc and f["peak_density"] <= exact
+print("peak_density_deficit: 16^3 %.4f  32^3 %.4f  ratio %.3f (bound 0.707)  %s"
+      % (dc, df, df / dc, "ok" if ok else "FAIL"))
+sys.exit(0 if ok else 1)
+PY
     $PYTHON analysis/energy.py "$OUT/sedov/energy.txt" --max-rel-error 1e-3
 }
 evrard() {
