@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "ics/initial_conditions.hpp"
+#include "sph/kernel.hpp"
 #include "ics/lattice.hpp"
 #include "util/box.hpp"
 #include "util/params.hpp"
@@ -369,6 +370,37 @@ TEST(Ics, SedovBlastEnergyExact) {
     EXPECT_NEAR(centroid.x, 0.5, 1e-12);
     EXPECT_NEAR(centroid.y, 0.5, 1e-12);
     EXPECT_NEAR(centroid.z, 0.5, 1e-12);
+  }
+}
+
+// The blast energy is spread with the run's kernel (sph.kernel): du_i m_i / E = w(r_i/h) / sum w
+// with the support radius halfway between the last heated particle and the next one.
+TEST(Ics, SedovDepositUsesTheRunsKernel) {
+  for (const char* kname : {"cubic", "quintic", "wendland_c4"}) {
+    Params prm;
+    prm.set("ic.lattice", std::string("fcc"));
+    prm.set("ic.particles", std::int64_t(4000));
+    prm.set("ic.pressure", 1e-5);
+    prm.set("sph.kernel", std::string(kname));
+    const InitialConditions ic = make_sedov(prm);
+    const Particles& p = ic.particles;
+    const double u0 = *std::min_element(p.u.begin(), p.u.end());
+    const Vec3 c(0.5, 0.5, 0.5);
+    double r_last = 0, r_next = 1e300;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const double r = norm(ic.box.separation(p.pos[i], c));
+      if (p.u[i] > u0) r_last = std::max(r_last, r); else r_next = std::min(r_next, r);
+    }
+    const Kernel K(kname);
+    const double h = 0.5 * (r_last + r_next) / K.support();
+    double wsum = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (p.u[i] > u0) wsum += K.w(norm(ic.box.separation(p.pos[i], c)) / h);
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      if (!(p.u[i] > u0)) continue;
+      const double w = K.w(norm(ic.box.separation(p.pos[i], c)) / h);
+      EXPECT_NEAR((p.u[i] - u0) * p.mass[i] / 1.0, w / wsum, 1e-10 * w / wsum) << kname << " " << i;
+    }
   }
 }
 

@@ -211,3 +211,53 @@ TEST(TurbulentCloud, DeterministicForASeedAndZeroVirialIsAtRest) {
   const emden::InitialConditions d = emden::make_turbulent_cloud(prm);
   for (const Vec3& v : d.particles.vel) ASSERT_EQ(norm(v), 0.0);
 }
+
+// The spectral slope measured without the library's transform or wavenumber code: a naive
+// separable DFT written here (no FFTW), shells of |k| from the integer wavevectors computed
+// here (shells of rounded |k|, placed at their modes' mean |k|), and a least-squares fit of
+// ln P against ln k over the shells 2..10 of a 32^3 grid.
+TEST(Turbulence, SpectralSlopeByIndependentDft) {
+  const int n = 32;
+  for (double index : {4.0, 2.0}) {
+    const TurbulentField f = emden::make_turbulent_field(n, 1.0, index, TurbulenceMode::Mixed, 7);
+    std::vector<double> shell_power(n, 0.0), shell_count(n, 0.0), shell_k(n, 0.0);
+    const double two_pi = 6.283185307179586;
+    std::vector<std::complex<double>> tw(n);
+    for (int m = 0; m < n; ++m) tw[m] = std::polar(1.0, -two_pi * m / n);
+    std::vector<std::complex<double>> a(n * n * n), b(n * n * n);
+    for (const std::vector<double>* comp : {&f.vx, &f.vy, &f.vz}) {
+      for (int q = 0; q < n * n * n; ++q) a[q] = (*comp)[q];
+      // DFT along each axis in turn: out[.., k, ..] = sum_x in[.., x, ..] exp(-2 pi i k x / n)
+      for (int axis = 0; axis < 3; ++axis) {
+        const int stride = axis == 0 ? n * n : axis == 1 ? n : 1;
+        for (int q = 0; q < n * n * n; ++q) {
+          const int coord = (q / stride) % n;
+          const int base = q - coord * stride;
+          std::complex<double> s = 0.0;
+          for (int x = 0; x < n; ++x) s += a[base + x * stride] * tw[(coord * x) % n];
+          b[q] = s;
+        }
+        std::swap(a, b);
+      }
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j)
+          for (int k = 0; k < n; ++k) {
+            const int ki = i <= n / 2 ? i : i - n, kj = j <= n / 2 ? j : j - n, kk = k <= n / 2 ? k : k - n;
+            const double kmag = std::sqrt(double(ki * ki + kj * kj + kk * kk));
+            const int shell = static_cast<int>(std::lround(kmag));
+            if (shell < 1 || shell >= n / 2) continue;
+            shell_k[shell] += kmag / 3.0;
+            shell_power[shell] += std::norm(a[(i * n + j) * n + k]);
+            shell_count[shell] += 1.0 / 3.0;  // three components add into one mode's power
+          }
+    }
+    double sx = 0, sy = 0, sxx = 0, sxy = 0, m = 0;
+    for (int s = 2; s <= 10; ++s) {
+      const double x = std::log(shell_k[s] / shell_count[s]), y = std::log(shell_power[s] / shell_count[s]);
+      sx += x, sy += y, sxx += x * x, sxy += x * y, m += 1;
+    }
+    const double slope = (m * sxy - sx * sy) / (m * sxx - sx * sx);
+    std::printf("index %.0f: slope by naive DFT %.3f\n", index, slope);
+    EXPECT_NEAR(slope, -index, 0.2) << index;
+  }
+}
