@@ -141,6 +141,15 @@ std::vector<std::size_t> Simulation::compute_forces(double dt_prev) {
     h_bisections_ += ds.bisections;
     neighbours_sum_ += ds.mean_neighbours;
     ++density_calls_;
+    if (ds.unconverged > 0) {
+      // An h that did not converge within sph.h_max_iterations is not kept silently.
+      std::ostringstream msg;
+      msg << "the h-density solve did not converge for " << ds.unconverged << " particles at step " << step_
+          << ", time " << time_ << " (sph.h_max_iterations = " << hydro_settings_.h_max_iterations
+          << ", sph.h_tolerance = " << hydro_settings_.h_tolerance << "); first IDs:";
+      for (std::uint64_t id : ds.unconverged_ids) msg << " " << id;
+      throw RunFailure(msg.str());
+    }
     if (box_.periodic) check_support_fits_box();
     hydro_->update_viscosity_switch(p_, dt_prev);
   }

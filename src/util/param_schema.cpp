@@ -77,7 +77,7 @@ const std::vector<ParamSpec>& param_schema() {
       {"sph.kernel", T::String, "\"cubic\"", "", "smoothing kernel: cubic (M4), quartic (M5), quintic (M6), wendland_c2, wendland_c4, wendland_c6", kKernels},
       {"sph.hfact", T::Float, "0.0", "-", "h = hfact (m/rho)^(1/3); 0 picks the kernel's default (cubic 1.2, quartic 1.2, quintic 1.0, C2 1.3, C4 1.5, C6 1.6)", {}, 0, 10},
       {"sph.h_tolerance", T::Float, "1e-4", "-", "relative tolerance of the h-rho solve (at most 1e-4)", {}, 1e-15, 1e-4},
-      {"sph.h_max_iterations", T::Int, "30", "-", "Newton-Raphson iterations before switching to bisection", {}, 1, 1000},
+      {"sph.h_max_iterations", T::Int, "30", "-", "most h-rho evaluations per particle (Newton-Raphson, bisection once bracketed); a particle not converged by then stops the run (exit 1)", {}, 1, 1000},
 
       // ---------------------------------------------------------------- viscosity
       {"viscosity.switch", T::String, "\"cullen_dehnen\"", "", "artificial-viscosity switch: none (fixed alpha), morris_monaghan or cullen_dehnen",

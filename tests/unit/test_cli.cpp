@@ -198,8 +198,9 @@ TEST_F(CLI, TimeStepCollapseExits1WithMessage) {
 }
 
 TEST_F(CLI, KernelWiderThanHalfThePeriodicBoxExits1WithMessage) {
-  // 27 particles in the unit box: h = 1.2/3, support 2h = 0.8 > 0.5.
-  const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\nparticles = 27\nlattice = \"cubic\"\n\n"
+  // 64 particles in the unit box: h = 1.2/4, support 2h = 0.6 > 0.5 (and N = 64 is above
+  // the neighbour number 58.9, which fewer particles would be refused for, with exit 2).
+  const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\nparticles = 64\nlattice = \"cubic\"\n\n"
                                         "[time]\nend = 0.1\n\n[output]\ndir = \"" + dir_ + "/out\"\n");
   const Result r = run("run " + f);
   EXPECT_EQ(r.status, 1) << r.err;

@@ -427,6 +427,17 @@ TEST_F(DataSafety, NegativeInternalEnergyStopsTheRunNamingParticles) {
   EXPECT_EQ(ok.status, 0) << ok.err;
 }
 
+TEST_F(DataSafety, AnUnconvergedSmoothingLengthStopsTheRun) {
+  // One evaluation cannot meet a 1e-10 tolerance from the generator's guess of h.
+  const std::string p = evrard(500);
+  const Result r = run("run " + p + " --set sph.h_max_iterations=1 --set sph.h_tolerance=1e-10 --set output.dir=" +
+                       path("h"));
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find("did not converge"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("first IDs:"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("sph.h_max_iterations = 1"), std::string::npos) << r.err;
+}
+
 // ------------------------------------------------------------------ signals
 
 TEST_F(DataSafety, SignalsDuringRelaxationStopPromptlyWithoutWriting) {
