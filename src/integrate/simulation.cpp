@@ -25,20 +25,6 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Times one phase into phase_s[name].
-class PhaseTimer {
- public:
-  PhaseTimer(std::map<std::string, double>& acc, const char* name) : acc_(acc), name_(name), t0_(Clock::now()) {}
-  ~PhaseTimer() { acc_[name_] += seconds_since(t0_); }
-  PhaseTimer(const PhaseTimer&) = delete;
-  PhaseTimer& operator=(const PhaseTimer&) = delete;
-
- private:
-  std::map<std::string, double>& acc_;
-  const char* name_;
-  Clock::time_point t0_;
-};
-
 std::string numbered(const std::string& dir, const char* stem, std::int64_t k) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%s_%04lld.hdf5", stem, static_cast<long long>(k));
@@ -81,6 +67,7 @@ Simulation::Simulation(const Params& params)
     gravity_direct_ = params_.get_string("gravity.solver") == "direct";
     gravity_softening_ = params_.get_double("gravity.softening");
   }
+  propagator_ = std::make_unique<Propagator>(kernel_, eos_, *hydro_, gravity_.get(), gravity_direct_, phase_s_);
   t_end_ = params_.get_double("time.end");
   out_dir_ = params_.get_string("output.dir");
   const std::int64_t threads = params_.get_int("run.threads");
@@ -89,9 +76,9 @@ Simulation::Simulation(const Params& params)
 
 void Simulation::start(InitialConditions ic) {
   p_ = std::move(ic.particles);
-  box_ = ic.box;
+  domain_.set_box(ic.box);
   time_ = ic.time;
-  if (gravity_ && box_.periodic)
+  if (gravity_ && domain_.box().periodic)
     params_.fail("gravity.enabled", "self-gravity with periodic boundaries is not supported yet");
   if (p_.size() == 0) params_.fail("ic.generator", "the initial conditions hold no particles");
   check_neighbour_number();
@@ -129,45 +116,28 @@ void Simulation::check_neighbour_number() const {
 }
 
 std::vector<std::size_t> Simulation::compute_forces(double dt_prev) {
+  DensityStats ds;
   std::vector<std::size_t> order;
-  {
-    PhaseTimer t(phase_s_, "tree");
-    tree_.build(p_, box_, kernel_.support(), &order);
+  try {
+    order = propagator_->forces(domain_, dt_prev, ds);
+  } catch (const RunFailure& e) {
+    throw RunFailure(at_step() + e.what());
   }
-  {
-    PhaseTimer t(phase_s_, "density");
-    const DensityStats ds = hydro_->density(p_, tree_, dt_prev);
-    h_iterations_ += ds.iterations;
-    h_bisections_ += ds.bisections;
-    neighbours_sum_ += ds.mean_neighbours;
-    ++density_calls_;
-    if (ds.unconverged > 0) {
-      // An h that did not converge within sph.h_max_iterations is not kept silently.
-      std::ostringstream msg;
-      msg << "the h-density solve did not converge for " << ds.unconverged << " particles at step " << step_
-          << ", time " << time_ << " (sph.h_max_iterations = " << hydro_settings_.h_max_iterations
-          << ", sph.h_tolerance = " << hydro_settings_.h_tolerance << "); first IDs:";
-      for (std::uint64_t id : ds.unconverged_ids) msg << " " << id;
-      throw RunFailure(msg.str());
-    }
-    if (box_.periodic) check_support_fits_box();
-    hydro_->update_viscosity_switch(p_, dt_prev);
-  }
-  {
-    PhaseTimer t(phase_s_, "gravity");
-    if (gravity_) {
-      if (gravity_direct_) gravity_->compute_direct(p_);
-      else gravity_->compute(p_, tree_);
-    } else {
-      std::fill(p_.acc_grav.begin(), p_.acc_grav.end(), Vec3());
-      std::fill(p_.potential.begin(), p_.potential.end(), 0.0);
-    }
-  }
-  {
-    PhaseTimer t(phase_s_, "forces");
-    hydro_->forces(p_, tree_);
-  }
+  record_density_stats(ds);
   return order;
+}
+
+std::string Simulation::at_step() const {
+  std::ostringstream msg;
+  msg << "at step " << step_ << ", time " << time_ << ": ";
+  return msg.str();
+}
+
+void Simulation::record_density_stats(const DensityStats& ds) {
+  h_iterations_ += ds.iterations;
+  h_bisections_ += ds.bisections;
+  neighbours_sum_ += ds.mean_neighbours;
+  ++density_calls_;
 }
 
 void Simulation::relax(const Relaxation& rx) {
@@ -252,59 +222,17 @@ double Simulation::timestep() const {
 }
 
 void Simulation::step(double dt) {
-  const std::size_t n = p_.size();
-  const bool evolve_u = eos_.evolves_u();
-  const bool mm = hydro_settings_.viscosity_switch == ViscositySwitch::MorrisMonaghan;
-  std::vector<Vec3> v_half(n);
-  std::vector<double> u_half(n);
-  {
-    PhaseTimer t(phase_s_, "integrate");
-#pragma omp parallel for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
-      v_half[i] = p_.vel[i] + (0.5 * dt) * p_.acc[i];
-      u_half[i] = evolve_u ? p_.u[i] + 0.5 * dt * p_.dudt[i] : p_.u[i];
-      p_.pos[i] += dt * v_half[i];
-      // Predicted end-of-step values for the velocity-dependent terms.
-      p_.vel[i] = v_half[i] + (0.5 * dt) * p_.acc[i];
-      if (evolve_u) p_.u[i] = u_half[i] + 0.5 * dt * p_.dudt[i];
-      if (mm) {
-        p_.alpha[i] += dt * p_.dalpha_dt[i];
-        p_.alpha[i] = std::min(std::max(p_.alpha[i], hydro_settings_.alpha_min), hydro_settings_.alpha_max);
-      }
-    }
+  DensityStats ds;
+  try {
+    propagator_->step(domain_, dt, ds);
+  } catch (const RunFailure& e) {
+    throw RunFailure(at_step() + e.what());
   }
-  // A predicted u below zero would give a negative pressure in the force loop.
-  if (evolve_u) {
-    std::vector<std::size_t> neg;
-    for (std::size_t i = 0; i < n; ++i)
-      if (p_.u[i] < 0) neg.push_back(i);
-    if (!neg.empty()) throw_negative_u(neg);
-  }
-  // The tree build reorders the particles: apply the same order to the half-step values.
-  const std::vector<std::size_t> order = compute_forces(dt);
-  if (!order.empty()) {
-    std::vector<Vec3> v2(n);
-    std::vector<double> u2(n);
-    for (std::size_t k = 0; k < n; ++k) v2[k] = v_half[order[k]], u2[k] = u_half[order[k]];
-    v_half.swap(v2);
-    u_half.swap(u2);
-  }
-  {
-    PhaseTimer t(phase_s_, "integrate");
-#pragma omp parallel for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
-      p_.vel[i] = v_half[i] + (0.5 * dt) * p_.acc[i];
-      if (evolve_u) {
-        p_.u[i] = u_half[i] + 0.5 * dt * p_.dudt[i];
-        p_.pressure[i] = eos_.pressure(p_.rho[i], p_.u[i]);
-        p_.cs[i] = eos_.sound_speed(p_.rho[i], p_.u[i]);
-      }
-    }
-  }
+  record_density_stats(ds);
   time_ += dt;
   dt_prev_ = dt;
   ++step_;
-  particle_updates_ += static_cast<std::int64_t>(n);
+  particle_updates_ += static_cast<std::int64_t>(p_.size());
 }
 
 Energies Simulation::energies() const {
@@ -321,23 +249,6 @@ Energies Simulation::energies() const {
   if (!gravity_) e.pot = 0.0;
   e.tot = e.kin + e.therm + e.pot;
   return e;
-}
-
-void Simulation::check_support_fits_box() const {
-  // The minimum-image convention counts each neighbour once only while the kernel
-  // support is below half the box side.
-  const Vec3 L = box_.size();
-  const double half = 0.5 * std::min({L.x, L.y, L.z});
-  std::size_t worst = 0;
-  for (std::size_t i = 1; i < p_.size(); ++i)
-    if (p_.h[i] > p_.h[worst]) worst = i;
-  if (p_.size() && kernel_.support() * p_.h[worst] >= half) {
-    std::ostringstream msg;
-    msg << "at step " << step_ << ", time " << time_ << " particle " << p_.id[worst] << " has kernel support "
-        << kernel_.support() * p_.h[worst] << " >= half the periodic box side " << half
-        << ": use a wider box or more particles";
-    throw RunFailure(msg.str());
-  }
 }
 
 void Simulation::check_finite() const {
@@ -363,14 +274,7 @@ void Simulation::check_finite() const {
 }
 
 void Simulation::throw_negative_u(const std::vector<std::size_t>& neg) const {
-  // A negative u means the step was too long for the expansion (pdV) rate: no floor is
-  // applied (it would create energy); the run stops.  time.energy_factor limits such steps.
-  std::ostringstream msg;
-  msg << "negative internal energy at step " << step_ << ", time " << time_ << " in " << neg.size()
-      << " particles (u = " << p_.u[neg[0]] << " for the first); set time.energy_factor (e.g. 0.3) to "
-      << "limit the step by u / |du/dt|; first IDs:";
-  for (std::size_t k = 0; k < std::min<std::size_t>(neg.size(), 5); ++k) msg << " " << p_.id[neg[k]];
-  throw RunFailure(msg.str());
+  throw RunFailure(at_step() + negative_u_report(p_, neg));
 }
 
 SnapshotMeta Simulation::snapshot_meta() const {
@@ -378,7 +282,7 @@ SnapshotMeta Simulation::snapshot_meta() const {
   m.time = time_;
   m.kernel_name = kernel_.name();
   m.kernel_support = kernel_.support();
-  m.box = box_;
+  m.box = domain_.box();
   const double L = params_.get_double("units.length_cm");
   const double M = params_.get_double("units.mass_g");
   double T = params_.get_double("units.time_s");
@@ -457,8 +361,8 @@ void Simulation::restart(const std::string& file) {
   RestartState st;
   read_restart(file, p_, meta, st);
   check_restart_parameters(file, meta.parameters);
-  box_ = meta.box;
-  if (gravity_ && box_.periodic)
+  domain_.set_box(meta.box);
+  if (gravity_ && domain_.box().periodic)
     params_.fail("gravity.enabled", "self-gravity with periodic boundaries is not supported yet");
   time_ = st.time;
   dt_next_ = st.dt;

@@ -14,7 +14,9 @@
 #include <string>
 #include <vector>
 
+#include "domain/domain.hpp"
 #include "gravity/gravity.hpp"
+#include "integrate/propagator.hpp"
 #include "ics/initial_conditions.hpp"
 #include "io/run_folder.hpp"
 #include "io/snapshot.hpp"
@@ -22,10 +24,10 @@
 #include "sph/hydro.hpp"
 #include "sph/kernel.hpp"
 #include "sph/particles.hpp"
-#include "tree/octree.hpp"
 #include "util/box.hpp"
 #include "util/errors.hpp"
 #include "util/params.hpp"
+#include "util/phase_timer.hpp"
 
 namespace emden {
 
@@ -67,7 +69,8 @@ class Simulation {
   Energies energies() const;
   Particles& particles() { return p_; }
   const Particles& particles() const { return p_; }
-  const Box& box() const { return box_; }
+  const Box& box() const { return domain_.box(); }
+  const Domain& domain() const { return domain_; }
   double time() const { return time_; }
   std::int64_t steps() const { return step_; }
   const Params& params() const { return params_; }
@@ -89,7 +92,8 @@ class Simulation {
   void progress_line(bool final_line);
   void check_finite() const;
   [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;
-  void check_support_fits_box() const;
+  std::string at_step() const;  // "at step N, time t: " for failure messages
+  void record_density_stats(const DensityStats& ds);
   void relax(const Relaxation& rx);
   void open_energy_file(bool append);
   std::string eta_text();
@@ -103,9 +107,11 @@ class Simulation {
   std::unique_ptr<Gravity> gravity_;
   bool gravity_direct_ = false;
   double gravity_softening_ = 0.0;
-  Octree tree_;
-  Particles p_;
-  Box box_;
+  // The particles, their box and the octree; p_ names the domain's particles.
+  Domain domain_;
+  Particles& p_ = domain_.particles();
+  PhaseSeconds phase_s_;
+  std::unique_ptr<Propagator> propagator_;
 
   // clocks
   double time_ = 0.0, t_end_ = 0.0, dt_prev_ = 0.0, dt_next_ = 0.0;
@@ -125,7 +131,6 @@ class Simulation {
   std::vector<std::array<double, 3>> rate_samples_;
 
   // timing
-  std::map<std::string, double> phase_s_;
   std::chrono::steady_clock::time_point wall_start_, last_progress_;
   double sim_t_start_ = 0.0;
   std::int64_t updates_at_start_ = 0;

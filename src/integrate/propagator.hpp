@@ -1,0 +1,51 @@
+// One kick-drift-kick leapfrog step over a domain (e.g. Springel 2005, MNRAS 364, eq. 21),
+// as a sequence of propagator stages (as SPH-EXA's propagators):
+//   kick(dt/2) + drift(dt) with the old accelerations  ->  sync (tree, Morton order)
+//   -> density and h (with Omega, div v, curl v)  ->  viscosity switch  ->  gravity
+//   -> hydro forces  ->  kick(dt/2) with the new accelerations.
+// Velocity-dependent forces (viscosity, conductivity) see velocities and energies
+// predicted to the end of the step.  The propagator holds no particle state between steps;
+// the run's clocks and outputs stay in Simulation.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "domain/domain.hpp"
+#include "gravity/gravity.hpp"
+#include "sph/eos.hpp"
+#include "sph/hydro.hpp"
+#include "util/phase_timer.hpp"
+
+namespace emden {
+
+// "negative internal energy in N particles ... first IDs: ..." for the particles `neg`.
+std::string negative_u_report(const Particles& p, const std::vector<std::size_t>& neg);
+
+class Propagator {
+ public:
+  // gravity may be null (no self-gravity); direct selects O(N^2) summation.
+  Propagator(const Kernel& kernel, const EquationOfState& eos, const Hydro& hydro, Gravity* gravity, bool direct,
+             PhaseSeconds& phases)
+      : kernel_(kernel), eos_(eos), hydro_(hydro), gravity_(gravity), direct_(direct), phases_(phases) {}
+
+  // sync -> density -> switch -> gravity -> forces at the current positions.  Returns the
+  // reordering sync applied.  Throws RunFailure (without step and time: the caller adds
+  // them) if the h solve did not converge or a kernel support exceeds half a periodic box.
+  std::vector<std::size_t> forces(Domain& d, double dt_prev, DensityStats& stats) const;
+
+  // One KDK step of size dt.
+  void step(Domain& d, double dt, DensityStats& stats) const;
+
+ private:
+  void check_support_fits_box(const Domain& d) const;
+
+  const Kernel& kernel_;
+  const EquationOfState& eos_;
+  const Hydro& hydro_;
+  Gravity* gravity_;
+  bool direct_;
+  PhaseSeconds& phases_;
+};
+
+}  // namespace emden
