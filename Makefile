@@ -4,7 +4,9 @@ CXX      ?= g++
 # Analysis needs Debian's numpy/h5py/scipy/matplotlib: use the system interpreter,
 # not whatever python3 comes first on PATH.
 PYTHON   ?= /usr/bin/python3
-PKGS     := hdf5 gsl fftw3 eigen3 tomlplusplus
+# HDF5's flavour is named: plain `hdf5` follows a Debian alternatives link that switches to
+# the MPI build as soon as libhdf5-openmpi-dev is installed.
+PKGS     := hdf5-serial gsl fftw3 eigen3 tomlplusplus
 
 DEB_PACKAGES := g++ make pkg-config libhdf5-dev libgsl-dev libfftw3-dev libeigen3-dev \
                 libtomlplusplus-dev libgtest-dev python3-numpy python3-h5py python3-scipy \
