@@ -153,7 +153,7 @@ InitialConditions make_initial_conditions(const Params& params) {
   if (gen == "file") {
     const std::string& path = params.get_string("ic.file");
     if (path.empty()) params.fail("ic.file", "ic.generator = \"file\" needs a file name");
-    ic = read_initial_conditions(path);
+    ic = read_initial_conditions(path, run_units_from_params(params));  // into code units
   } else if (gen == "sod") {
     ic = make_sod(params);
   } else if (gen == "sedov") {

@@ -16,6 +16,7 @@
 #include <type_traits>
 
 #include "io/hdf5_util.hpp"
+#include "io/xdmf.hpp"
 #include "util/params.hpp"
 
 
@@ -168,17 +169,43 @@ struct FieldInfo {
   double l, m, v;  // exponents of the length, mass and velocity units
 };
 
+// "U_M U_L^-3 (code units)": the unit expression that pynbody's GADGET-HDF reader parses
+// from VarDescription (OWLS/GADGET-3 convention: U_M, U_L, U_V with optional ^power; the
+// last character is dropped by its parser, hence the trailing text).
+std::string var_description(const FieldInfo& f) {
+  std::string s;
+  auto term = [&](const char* name, double e) {
+    if (e == 0) return;
+    if (!s.empty()) s += ' ';
+    s += name;
+    if (e != 1) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "^%g", e);
+      s += buf;
+    }
+  };
+  term("U_M", f.m);
+  term("U_L", f.l);
+  term("U_V", f.v);
+  if (s.empty()) s = "dimensionless";
+  return s + " (code units)";
+}
+
 void write_field_attrs(hid_t dset, const FieldInfo& f, const RunUnits& u) {
   h5::write_attr_string(dset, "Description", f.description);
   h5::write_attr_string(dset, "Units", f.units);
   const double vel = u.length_cm / u.time_s;
+  const double to_cgs = std::pow(u.length_cm, f.l) * std::pow(u.mass_g, f.m) * std::pow(vel, f.v);
   h5::write_attr_double(dset, "a_scaling", 0.0);
   h5::write_attr_double(dset, "h_scaling", 0.0);
   h5::write_attr_double(dset, "length_scaling", f.l);
   h5::write_attr_double(dset, "mass_scaling", f.m);
   h5::write_attr_double(dset, "velocity_scaling", f.v);
-  h5::write_attr_double(dset, "to_cgs",
-                        std::pow(u.length_cm, f.l) * std::pow(u.mass_g, f.m) * std::pow(vel, f.v));
+  h5::write_attr_double(dset, "to_cgs", to_cgs);
+  h5::write_attr_string(dset, "VarDescription", var_description(f));
+  h5::write_attr_double(dset, "CGSConversionFactor", to_cgs);
+  h5::write_attr_double(dset, "aexp-scale-exponent", 0.0);
+  h5::write_attr_double(dset, "h-scale-exponent", 0.0);
 }
 
 void write_scalar_field(hid_t g, const char* name, const std::vector<double>& a,
@@ -245,9 +272,42 @@ void check_meta(const Particles& p, const SnapshotMeta& meta) {
 
 // ------------------------------------------------------------------ the snapshot layout
 
-void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta) {
+// Initial-condition files with open boundaries: the shift that puts every particle inside
+// [0, L)^3 (SWIFT's requirement), centred, with the largest kernel support as a margin.
+struct OpenBoxShift {
+  bool active = false;
+  Vec3 shift{0, 0, 0};
+  double L = 0;
+};
+
+OpenBoxShift open_box_shift(const Particles& p, const SnapshotMeta& meta) {
+  OpenBoxShift s;
+  if (!meta.initial_conditions || meta.box.periodic || p.size() == 0) return s;
+  Vec3 lo = p.pos[0], hi = p.pos[0];
+  double hmax = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(lo[k], p.pos[i][k]);
+      hi[k] = std::max(hi[k], p.pos[i][k]);
+    }
+    hmax = std::max(hmax, meta.kernel_support * p.h[i]);
+  }
+  double ext = 0;
+  for (int k = 0; k < 3; ++k) ext = std::max(ext, hi[k] - lo[k]);
+  const double margin = hmax > 0 ? hmax : (ext > 0 ? 0.05 * ext : 1.0);
+  s.active = true;
+  s.L = ext + 2 * margin;
+  for (int k = 0; k < 3; ++k) s.shift[k] = 0.5 * s.L - 0.5 * (lo[k] + hi[k]);
+  return s;
+}
+
+// extras: the keys for other readers in Parameters (snapshots and IC files, not restarts).
+void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool extras = false) {
   const std::size_t n = p.size();
   const RunUnits& u = meta.units;
+  const OpenBoxShift shift = open_box_shift(p, meta);
+  const double box_size =
+      meta.box.periodic ? meta.box.hi.x - meta.box.lo.x : (shift.active ? shift.L : 0.0);
   {
     h5::Id hdr = h5::create_group(file, "Header");
     // GADGET-2/3 convention (and GADGET-4 with GADGET2_HEADER): 32-bit unsigned counts,
@@ -261,18 +321,23 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta) {
     h5::write_attr_doubles(hdr, "MassTable", std::vector<double>(6, 0.0));
     h5::write_attr_double(hdr, "Time", meta.time);
     h5::write_attr_double(hdr, "Redshift", 0.0);
-    h5::write_attr_double(hdr, "BoxSize", meta.box.periodic ? meta.box.hi.x - meta.box.lo.x : 0.0);
+    h5::write_attr_double(hdr, "BoxSize", box_size);
     h5::write_attr_i32(hdr, "NumFilesPerSnapshot", 1);
     h5::write_attr_i32(hdr, "Dimension", 3);
     h5::write_attr_double(hdr, "Omega0", 0.0);
     h5::write_attr_double(hdr, "OmegaLambda", 0.0);
     h5::write_attr_double(hdr, "HubbleParam", 1.0);
     h5::write_attr_i32(hdr, "Flag_DoublePrecision", 1);
+    h5::write_attr_i32(hdr, "Flag_Entropy_ICs", 0);  // InternalEnergy is u, not entropy
     h5::write_attr_string(hdr, "Kernel", meta.kernel_name);
     h5::write_attr_double(hdr, "KernelSupportRatio", meta.kernel_support);
     if (meta.box.periodic) {
       h5::write_attr_doubles(hdr, "BoxMin", {meta.box.lo.x, meta.box.lo.y, meta.box.lo.z});
       h5::write_attr_doubles(hdr, "BoxMax", {meta.box.hi.x, meta.box.hi.y, meta.box.hi.z});
+    }
+    if (shift.active) {
+      h5::write_attr_i32(hdr, "Periodic", 0);
+      h5::write_attr_doubles(hdr, "CoordinateShift", {shift.shift.x, shift.shift.y, shift.shift.z});
     }
   }
   {
@@ -283,6 +348,12 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta) {
     h5::write_attr_double(g, "UnitVelocity_in_cm_per_s", vel);
     h5::write_attr_double(g, "UnitTime_in_s", u.time_s);
     h5::write_attr_double(g, "UnitEnergy_in_cgs", u.mass_g * vel * vel);
+    // SWIFT's names (it requires all five when an IC file has a Units group).
+    h5::write_attr_double(g, "Unit length in cgs (U_L)", u.length_cm);
+    h5::write_attr_double(g, "Unit mass in cgs (U_M)", u.mass_g);
+    h5::write_attr_double(g, "Unit time in cgs (U_t)", u.time_s);
+    h5::write_attr_double(g, "Unit current in cgs (U_I)", 1.0);
+    h5::write_attr_double(g, "Unit temperature in cgs (U_T)", 1.0);
   }
   {
     h5::Id g = h5::create_group(file, "Parameters", /*track_order=*/true);
@@ -292,6 +363,22 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta) {
       else if (const auto* i = std::get_if<std::int64_t>(&v)) h5::write_attr_i64(g, key, *i);
       else if (const double* d = std::get_if<double>(&v)) h5::write_attr_double(g, key, *d);
       else h5::write_attr_string(g, key, std::get<std::string>(v));
+    }
+    if (extras) {
+      // GADGET-4 keeps these in Parameters; pynbody reads Omega0, OmegaLambda, HubbleParam
+      // (and Time_GYR, else it derives the time from a cosmology) from any non-empty
+      // Parameters group.  The values equal the Header's (yt merges the two groups).
+      const double vel = u.length_cm / u.time_s;
+      constexpr double kGyr_s = 3.15576e16;  // Julian gigayear
+      h5::write_attr_double(g, "Omega0", 0.0);
+      h5::write_attr_double(g, "OmegaLambda", 0.0);
+      h5::write_attr_double(g, "HubbleParam", 1.0);
+      h5::write_attr_double(g, "BoxSize", box_size);
+      h5::write_attr_i32(g, "ComovingIntegrationOn", 0);
+      h5::write_attr_double(g, "Time_GYR", meta.time * u.time_s / kGyr_s);
+      h5::write_attr_double(g, "UnitLength_in_cm", u.length_cm);
+      h5::write_attr_double(g, "UnitMass_in_g", u.mass_g);
+      h5::write_attr_double(g, "UnitVelocity_in_cm_per_s", vel);
     }
   }
   {
@@ -303,7 +390,13 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta) {
   }
   {
     h5::Id g = h5::create_group(file, "PartType0");
-    write_vec_field(g, "Coordinates", p.pos, kCoordinates, u);
+    if (shift.active) {
+      std::vector<Vec3> pos(p.pos);
+      for (Vec3& x : pos) x = x + shift.shift;
+      write_vec_field(g, "Coordinates", pos, kCoordinates, u);
+    } else {
+      write_vec_field(g, "Coordinates", p.pos, kCoordinates, u);
+    }
     write_vec_field(g, "Velocities", p.vel, kVelocities, u);
     write_scalar_field(g, "Masses", p.mass, kMasses, u);
     {
@@ -563,10 +656,105 @@ void write_snapshot(const std::string& path, const Particles& p, const SnapshotM
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": cannot write snapshot: " + e.what());
   }
-  write_atomically(path, "snapshot", [&](hid_t f) { write_layout(f, p, meta); });
+  write_atomically(path, "snapshot", [&](hid_t f) { write_layout(f, p, meta, /*extras=*/true); });
+  if (!meta.initial_conditions && is_run_snapshot_name(path)) {
+    try {
+      write_snapshot_xdmf(path, p.size(), meta.time, meta.gravity);
+      write_xdmf_series(path);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(path + ": cannot write its XDMF file: " + e.what());
+    }
+  }
 }
 
-InitialConditions read_initial_conditions(const std::string& path) {
+RunUnits run_units_from_params(const Params& params) {
+  RunUnits u;
+  u.length_cm = params.get_double("units.length_cm");
+  u.mass_g = params.get_double("units.mass_g");
+  u.time_s = params.get_double("units.time_s");
+  if (u.time_s == 0.0) {
+    // G = 1 in code units:  T = sqrt(L^3 / (G_cgs M))
+    const double G_cgs = 6.67430e-8;
+    u.time_s = std::sqrt(u.length_cm * u.length_cm * u.length_cm / (G_cgs * u.mass_g));
+  }
+  return u;
+}
+
+namespace {
+
+// The file's units, if it states them (see snapshot.hpp).  Returns false for a file without
+// units; throws h5::Error for incomplete or non-positive ones.
+bool file_units(hid_t file, RunUnits& out, std::string& where) {
+  auto from = [&](hid_t g, const std::string& name, const char* L, const char* M, const char* V,
+                  const char* T) -> bool {
+    const bool hl = h5::has_attr(g, L), hm = h5::has_attr(g, M);
+    const bool hv = V && h5::has_attr(g, V), ht = T && h5::has_attr(g, T);
+    if (!hl && !hm && !hv && !ht) return false;
+    if (!hl || !hm || (!hv && !ht))
+      throw h5::Error(name + " states the units only in part: it needs " + L + ", " + M + " and " +
+                      (V ? std::string(V) : std::string()) + (V && T ? " or " : "") +
+                      (T ? std::string(T) : std::string()));
+    out.length_cm = h5::read_attr_double(g, L);
+    out.mass_g = h5::read_attr_double(g, M);
+    out.time_s = ht ? h5::read_attr_double(g, T) : out.length_cm / h5::read_attr_double(g, V);
+    if (!(out.length_cm > 0) || !(out.mass_g > 0) || !(out.time_s > 0) ||
+        !std::isfinite(out.length_cm) || !std::isfinite(out.mass_g) || !std::isfinite(out.time_s))
+      throw h5::Error(name + " has units that are not positive and finite");
+    where = name;
+    return true;
+  };
+  if (h5::is_group(file, "Units")) {
+    h5::Id g = h5::open_group(file, "Units");
+    if (from(g, "Units", "UnitLength_in_cm", "UnitMass_in_g", "UnitVelocity_in_cm_per_s", "UnitTime_in_s"))
+      return true;
+    if (from(g, "Units (SWIFT)", "Unit length in cgs (U_L)", "Unit mass in cgs (U_M)", nullptr,
+             "Unit time in cgs (U_t)"))
+      return true;
+  }
+  for (const char* grp : {"Header", "Parameters"}) {
+    if (!h5::is_group(file, grp)) continue;
+    h5::Id g = h5::open_group(file, grp);
+    if (from(g, grp, "UnitLength_in_cm", "UnitMass_in_g", "UnitVelocity_in_cm_per_s", nullptr)) return true;
+  }
+  return false;
+}
+
+// Comoving (cosmological) files store a- and h-scaled quantities: refuse them.
+void refuse_cosmological(hid_t file) {
+  if (h5::is_group(file, "Parameters")) {
+    h5::Id g = h5::open_group(file, "Parameters");
+    if (h5::has_attr(g, "ComovingIntegrationOn")) {
+      const std::vector<std::int64_t> c = h5::read_attr_i64s(g, "ComovingIntegrationOn");
+      if (!c.empty() && c[0] != 0)
+        throw h5::Error("Parameters/ComovingIntegrationOn = 1: cosmological (comoving) files are not supported");
+    }
+  }
+  if (h5::is_group(file, "Header")) {
+    h5::Id g = h5::open_group(file, "Header");
+    if (h5::has_attr(g, "Redshift")) {
+      const double z = h5::read_attr_double(g, "Redshift");
+      if (z > 0)
+        throw h5::Error("Header/Redshift = " + std::to_string(z) +
+                        ": cosmological (comoving) files are not supported");
+    }
+  }
+}
+
+bool same_unit(double a, double b) { return std::fabs(a - b) <= 1e-12 * std::max(std::fabs(a), std::fabs(b)); }
+
+InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units);
+
+}  // namespace
+
+InitialConditions read_initial_conditions(const std::string& path) { return read_ic_impl(path, nullptr); }
+
+InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units) {
+  return read_ic_impl(path, &run_units);
+}
+
+namespace {
+
+InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units) {
   h5::Id file = open_input(path);
   InitialConditions ic;
   try {
@@ -635,12 +823,52 @@ InitialConditions read_initial_conditions(const std::string& path) {
     if (has_header) {
       if (h5::has_attr(hdr, "Time")) ic.time = h5::read_attr_double(hdr, "Time");
       read_box(hdr, ic.box);
+      // emden ic's files for SWIFT: open boundaries shifted into [0, BoxSize)^3.
+      if (h5::has_attr(hdr, "Periodic") && h5::read_attr_i64s(hdr, "Periodic").at(0) == 0) {
+        ic.box = Box{};
+        if (h5::has_attr(hdr, "CoordinateShift")) {
+          const std::vector<double> sh = h5::read_attr_doubles(hdr, "CoordinateShift");
+          if (sh.size() != 3) throw h5::Error("Header/CoordinateShift must hold 3 values");
+          const Vec3 d{sh[0], sh[1], sh[2]};
+          for (Vec3& x : p.pos) x = x - d;
+        }
+      }
+    }
+    if (run_units) {
+      refuse_cosmological(file);
+      RunUnits fu;
+      std::string where;
+      if (file_units(file, fu, where) &&
+          !(same_unit(fu.length_cm, run_units->length_cm) && same_unit(fu.mass_g, run_units->mass_g) &&
+            same_unit(fu.time_s, run_units->time_s))) {
+        const double fl = fu.length_cm / run_units->length_cm;
+        const double fm = fu.mass_g / run_units->mass_g;
+        const double ft = fu.time_s / run_units->time_s;
+        const double fv = fl / ft;
+        for (Vec3& x : p.pos) x = x * fl;
+        for (Vec3& v : p.vel) v = v * fv;
+        for (double& m : p.mass) m *= fm;
+        for (double& e : p.u) e *= fv * fv;
+        for (double& h : p.h) h *= fl;
+        ic.time *= ft;
+        if (ic.box.periodic) {
+          ic.box.lo = ic.box.lo * fl;
+          ic.box.hi = ic.box.hi * fl;
+        }
+        std::fprintf(stderr,
+                     "emden: %s: converting from the file's units (%s: length %.6g cm, mass %.6g g, "
+                     "time %.6g s) into code units (%.6g cm, %.6g g, %.6g s)\n",
+                     path.c_str(), where.c_str(), fu.length_cm, fu.mass_g, fu.time_s,
+                     run_units->length_cm, run_units->mass_g, run_units->time_s);
+      }
     }
   } catch (const h5::Error& e) {
     input_fail(path, e.what());
   }
   return ic;
 }
+
+}  // namespace
 
 void write_restart(const std::string& path, const Particles& p, const SnapshotMeta& meta,
                    const RestartState& st) {

@@ -7,16 +7,34 @@
 //                OmegaLambda = 0, HubbleParam = 1, Flag_DoublePrecision = 1,
 //                Kernel (string), KernelSupportRatio (zeta = support radius / h),
 //                BoxMin, BoxMax (3 doubles each, periodic boxes only)
+//                Flag_Entropy_ICs = 0 (u, not entropy: SWIFT requires the attribute)
 //   /Units       UnitLength_in_cm, UnitMass_in_g, UnitVelocity_in_cm_per_s, UnitTime_in_s,
-//                UnitEnergy_in_cgs
+//                UnitEnergy_in_cgs, and the same units under SWIFT's names ("Unit length in
+//                cgs (U_L)", "... mass ... (U_M)", "... time ... (U_t)", "... current ... (U_I)"
+//                = 1, "... temperature ... (U_T)" = 1): SWIFT reads these from any IC file
+//                that has a Units group and stops if they are missing.
 //   /Parameters  one attribute per resolved parameter, named by its key: float -> double,
-//                integer -> int64, bool -> int32 (0/1), string -> string (unquoted)
+//                integer -> int64, bool -> int32 (0/1), string -> string (unquoted);
+//                snapshots (not restart files) add GADGET-4's non-cosmological keys, which
+//                pynbody reads from a non-empty Parameters group: Omega0 = 0,
+//                OmegaLambda = 0, HubbleParam = 1, BoxSize, ComovingIntegrationOn = 0,
+//                Time_GYR (Time in Gyr), UnitLength_in_cm, UnitMass_in_g,
+//                UnitVelocity_in_cm_per_s (the same values as Header and Units).
 //   /Code        Version, GitRevision, Compiler, BuildFlags
 //   /PartType0   Coordinates, Velocities, Masses, ParticleIDs (uint64), InternalEnergy,
 //                Density, SmoothingLength (= zeta h), Pressure, Acceleration, and with
 //                gravity Potential and GravityAcceleration; each with attributes
 //                Description, Units and GADGET-4's a_scaling, h_scaling, length_scaling,
-//                mass_scaling, velocity_scaling, to_cgs.
+//                mass_scaling, velocity_scaling, to_cgs, and the OWLS/GADGET-3 unit
+//                attributes that pynbody's GADGET-HDF reader parses: VarDescription (e.g.
+//                "U_M U_L^-3 (code units)"), CGSConversionFactor (= to_cgs),
+//                aexp-scale-exponent = h-scale-exponent = 0.
+// Initial-condition files (SnapshotMeta::initial_conditions, `emden ic`) with open
+// boundaries are written for SWIFT, which needs every particle inside [0, BoxSize)^3:
+// positions shifted by Header/CoordinateShift into a cube of side BoxSize (particle extent
+// plus the largest kernel support on each side), with Header/Periodic = 0 so that emden
+// reads the file back as open boundaries at the original positions.
+// A run's snapshots named snapshot_NNNN.hdf5 get an XDMF file beside them (io/xdmf.hpp).
 // Restart files add /Restart: every Particles array bit-exact under its C++ name, and
 // attributes time, dt (double), step (int64), every clock (double) and counter (int64).
 //
@@ -49,7 +67,14 @@ struct SnapshotMeta {
   RunUnits units;
   bool gravity = false;        // write Potential and GravityAcceleration
   std::vector<std::pair<std::string, std::string>> parameters;  // key -> TOML literal
+  // An initial-condition file for other codes (`emden ic`): open boundaries are written
+  // shifted into a box (see above), and no XDMF file is written.
+  bool initial_conditions = false;
 };
+
+// The run's code units in cgs from units.length_cm, units.mass_g and units.time_s (0: the
+// time unit that makes G = 1 for the given length and mass units).
+RunUnits run_units_from_params(const Params& params);
 
 // Writes a snapshot (or initial-condition file) atomically.  Throws std::runtime_error
 // naming the path on any failure (inconsistent array sizes, HDF5 errors, rename);
@@ -66,7 +91,21 @@ void write_snapshot(const std::string& path, const Particles& p, const SnapshotM
 // Throws InputError naming the file and the reason for missing/unreadable/non-HDF5 files,
 // particles of types other than 0, missing datasets, wrong shapes, multi-file snapshots
 // and files without particles.
+// A file with Header/Periodic = 0 is open boundaries (emden ic's files for SWIFT), and
+// Header/CoordinateShift, where present, is subtracted from the positions.
+// This form reads the values as they are stored (no unit conversion).
 InitialConditions read_initial_conditions(const std::string& path);
+
+// The same, converting into the run's code units: the file's units come from its Units
+// group (GADGET-4/emden names UnitLength_in_cm, UnitMass_in_g, UnitVelocity_in_cm_per_s or
+// UnitTime_in_s; or SWIFT's "Unit length in cgs (U_L)", "Unit mass in cgs (U_M)", "Unit
+// time in cgs (U_t)"), else from UnitLength_in_cm/UnitMass_in_g/UnitVelocity_in_cm_per_s
+// attributes of Header (GADGET-2/3) or Parameters (GADGET-4).  Positions, smoothing
+// lengths, box, velocities, masses, u and the time are converted when those units differ
+// from run_units (relative difference > 1e-12; a note goes to stderr); a file without
+// units is read as code units.  Throws InputError for incomplete or non-positive units
+// and for cosmological files (Parameters/ComovingIntegrationOn = 1 or Redshift > 0).
+InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units);
 
 // Everything besides the particles needed to continue a run bitwise identically.
 struct RestartState {
