@@ -151,8 +151,11 @@ def parse_number(text):
 
 
 def default_png(path, suffix):
-    """'<dir>/<stem>_<suffix>.png' next to the input file."""
+    """'<dir>/<stem>_<suffix>.png' next to the input file ('<dir>/<suffix>.png' when the
+    stem is the suffix itself: energy.txt -> energy.png, not energy_energy.png)."""
     stem, _ = os.path.splitext(path)
+    if os.path.basename(stem) == suffix:
+        return stem + ".png"
     return "%s_%s.png" % (stem, suffix)
 
 
@@ -309,7 +312,8 @@ def read_snapshot(path, fields=None):
         n = g["Coordinates"].shape[0]
         snap["n"] = n
         for dname, key in _DATASETS:
-            if fields is not None and key not in fields and dname not in _REQUIRED:
+            if fields is not None and key not in fields and dname not in _REQUIRED \
+                    and key != "mass":
                 continue
             if dname not in g:
                 continue

@@ -1,7 +1,10 @@
 """Energy conservation of an emden run, from its energy.txt.
 
 Plots E_kin, E_therm, E_pot and E_tot against time (and the relative drift
-of E_tot in a second panel), and prints (machine-greppable)
+of E_tot in a second panel), with the independent 1D Lagrangian solution's
+energies dashed where one exists (--reference auto: a run whose snapshot_0000.hdf5
+is the Evrard or the n = 1.5, u x 0.2 polytrope collapse; analysis/reference/),
+and prints (machine-greppable)
   max_rel_energy_error = max_t |E_tot(t) - E_tot(0)| / |E_tot(0)|
 If E_tot(0) == 0 the scale is |E_kin| + |E_therm| + |E_pot| at t = 0 instead,
 and the output says so (energy_scale_note).  Also prints the final relative
@@ -20,22 +23,46 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import emden_snap as es  # noqa: E402
 
 
-def energy_figure(cols, err_scale, title, path):
-    """Two-panel PNG: energies vs time, and (E_tot - E_tot(0)) / scale."""
+def reference_for(energy_txt, choice):
+    """(label, columns) of the 1D reference to overlay, or None."""
+    if choice == "none":
+        return None
+    if choice != "auto":
+        return ("1D reference " + os.path.basename(choice), es.read_energy(choice))
+    snap0 = os.path.join(os.path.dirname(os.path.abspath(energy_txt)), "snapshot_0000.hdf5")
+    if not os.path.isfile(snap0):
+        return None
+    import collapse
+    try:
+        problem = collapse.detect_problem(es.read_snapshot(snap0, fields=("rho",)))
+    except es.AnalysisError:
+        return None
+    path = os.path.join(collapse.HERE, "reference", collapse.PROBLEMS[problem][0])
+    return ("1D Lagrangian", es.read_energy(path))
+
+
+def energy_figure(cols, err_scale, title, path, reference=None):
+    """Two-panel PNG: energies vs time, and (E_tot - E_tot(0)) / scale; reference:
+    (label, columns) of a 1D solution drawn dashed."""
     pyplot = es.plt()
     t = cols["time"]
     epot = cols.get("E_pot", np.zeros_like(t))
     etot = cols["E_tot"] if "E_tot" in cols else cols["E_kin"] + cols["E_therm"] + epot
     fig, (ax1, ax2) = pyplot.subplots(2, 1, figsize=(8, 7), sharex=True,
                                       gridspec_kw={"height_ratios": [2, 1]})
-    ax1.plot(t, cols["E_kin"], label="E_kin")
-    ax1.plot(t, cols["E_therm"], label="E_therm")
-    ax1.plot(t, epot, label="E_pot")
+    ax1.plot(t, cols["E_kin"], color="C0", label="E_kin")
+    ax1.plot(t, cols["E_therm"], color="C1", label="E_therm")
+    ax1.plot(t, epot, color="C2", label="E_pot")
     ax1.plot(t, etot, "k-", lw=1.5, label="E_tot")
+    if reference is not None:
+        label, ref = reference
+        for c, col in (("E_kin", "C0"), ("E_therm", "C1"), ("E_pot", "C2")):
+            ax1.plot(ref["time"], ref[c], "--", color=col, lw=1.0, label="%s %s" % (c, label))
     ax1.set_ylabel("energy (code units)")
     ax1.legend(fontsize=8)
     ax1.set_title(title, fontsize=10)
-    ax2.plot(t, (etot - etot[0]) / err_scale, "k-")
+    ax2.plot(t, (etot - etot[0]) / err_scale, "k-", label="(E_tot - E_tot(0)) / scale")
+    ax2.legend(fontsize=8)
     ax2.axhline(0.0, color="0.7", lw=0.8)
     ax2.set_ylabel("(E_tot - E_tot(0)) / scale")
     ax2.set_xlabel("time")
@@ -43,7 +70,7 @@ def energy_figure(cols, err_scale, title, path):
     es.save_figure(fig, path)
 
 
-def analyse(path, out, bound, bounds):
+def analyse(path, out, bound, bounds, reference="auto"):
     """Read, report and plot (unless out is None) one energy.txt; returns the error."""
     cols = es.read_energy(path)
     err, scale, note = es.energy_error(cols, path)
@@ -60,7 +87,8 @@ def analyse(path, out, bound, bounds):
     es.report("final_rel_energy_error", abs(etot[-1] - etot[0]) / scale)
     es.report("max_rel_energy_error", err)
     if out:
-        energy_figure(cols, scale, "%s: max |dE_tot| / scale = %.3g" % (path, err), out)
+        ref = reference_for(path, reference)
+        energy_figure(cols, scale, "%s: max |dE_tot| / scale = %.3g" % (path, err), out, ref)
     bounds.check("max_rel_energy_error", err, bound)
     return err
 
@@ -69,14 +97,18 @@ def main(argv):
     p = es.ArgParser(prog="energy.py", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("energy_txt", help="energy.txt written by an emden run")
-    p.add_argument("--out", help="PNG to write (default <energy_txt without .txt>_energy.png)")
+    p.add_argument("--out", help="PNG to write (default: energy.png beside energy.txt; "
+                   "<name>_energy.png for other names)")
+    p.add_argument("--reference", default="auto",
+                   help="1D energies to overlay: auto (default), none, or a file written by "
+                        "analysis/lagrangian1d.py")
     p.add_argument("--max-rel-error", type=es.nonneg_float, default=None,
                    help="exit 1 if max_rel_energy_error exceeds this")
     p.add_argument("--no-plot", action="store_true", help="print the figures only, no PNG")
     a = p.parse_args(argv)
     bounds = es.Bounds()
     out = None if a.no_plot else (a.out or es.default_png(a.energy_txt, "energy"))
-    analyse(a.energy_txt, out, a.max_rel_error, bounds)
+    analyse(a.energy_txt, out, a.max_rel_error, bounds, a.reference)
     return bounds.exit_status()
 
 

@@ -8,7 +8,9 @@ RUN_DIR holds the run's energy.txt and snapshot_NNNN.hdf5 files.
 2. Radial profiles (density, radial velocity, entropy A = P / rho^gamma) of
    the snapshot whose Header/Time is nearest to --time, centred on the centre
    of mass: particles as dots and mass-weighted means in logarithmic radial
-   bins (PNG 2).  gamma comes from the snapshot's Parameters attribute
+   bins (PNG 2), with the 1D Lagrangian solution's profiles at the same time
+   (analysis/reference/evrard_1d_profiles.txt: t = 0, 0.5, 0.8, 1, 1.5, 3) and
+   its energies (evrard_1d.txt) dashed in PNG 1.  gamma comes from the snapshot's Parameters attribute
    eos.gamma (a number or a TOML-literal string), else 5/3, unless --gamma.
 
 Prints (machine-greppable) max_rel_energy_error, snapshot, snapshot_time,
@@ -29,6 +31,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import emden_snap as es  # noqa: E402
 from energy import energy_figure  # noqa: E402
+
+REF_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "reference")
 
 
 def snapshot_times(run_dir):
@@ -93,8 +97,10 @@ def main(argv):
     es.report("energy_scale_note", note)
     es.report("max_rel_energy_error", err)
     if not a.no_plot:
-        energy_figure(cols, scale, "Evrard collapse: max |dE_tot| / scale = %.3g" % err,
-                      a.out_energy or os.path.join(a.run_dir, "evrard_energy.png"))
+        ref = ("1D Lagrangian", es.read_energy(os.path.join(REF_DIR, "evrard_1d.txt")))
+        energy_figure(cols, scale, "Evrard collapse: max |dE_tot| / scale = %.3g; dashed: "
+                      "1D Lagrangian solution" % err,
+                      a.out_energy or os.path.join(a.run_dir, "evrard_energy.png"), ref)
 
     snaps = snapshot_times(a.run_dir)
     if not snaps:
@@ -142,17 +148,30 @@ def main(argv):
         if snap["n"] > 40000:
             sel = np.random.default_rng(0).choice(snap["n"], 40000, replace=False)
         rp = np.maximum(r, centres[0] * 0.5)
+        import lagrangian1d
+        profs = lagrangian1d.read_profiles(os.path.join(REF_DIR, "evrard_1d_profiles.txt"))
+        tp = min(profs, key=lambda x: abs(x - t_snap))
+        prof = profs[tp] if abs(tp - t_snap) < 0.026 else None
+        if prof is None:
+            print("note: no 1D profile at t = %g (1D profiles at t = %s)"
+                  % (t_snap, ", ".join("%g" % x for x in sorted(profs))))
+        ref_q = {} if prof is None else {
+            "density": prof["rho"], "radial velocity": prof["v"],
+            "entropy A = P / rho^gamma": prof["P"] / prof["rho"] ** gamma}
         for ax, (label, q, qb, logy) in zip(axes, [("density", rho, rho_b, True),
                                                    ("radial velocity", vr, vr_b, False),
                                                    ("entropy A = P / rho^gamma", A, A_b, True)]):
             ax.plot(rp[sel], q[sel], ".", ms=1, color="0.6", label="particles", rasterized=True)
             ax.plot(centres, qb, "o-", ms=3, color="C0", label="binned (mass-weighted)")
+            if label in ref_q:
+                ax.plot(prof["r"], ref_q[label], "-", color="C3", lw=1.3,
+                        label="1D Lagrangian, t = %g" % tp)
+            ax.legend(fontsize=8)
             ax.set_xscale("log")
             if logy and np.all(q[sel] > 0):
                 ax.set_yscale("log")
             ax.set_xlabel("r (from the centre of mass)")
             ax.set_ylabel(label)
-        axes[0].legend(fontsize=8)
         fig.suptitle("Evrard collapse: %s, t = %.4g, gamma = %.4g"
                      % (os.path.basename(path), t_snap, gamma))
         fig.tight_layout()

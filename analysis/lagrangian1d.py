@@ -55,10 +55,18 @@ the energies at t = 0.5, 0.8, 3 (those reached), the t = 0 checks against the
 exact E_pot (-2/3 G M^2/R for Evrard, -3/(5-n) G M^2/R for a polytrope) and
 the maximum relative total energy error max |E_tot - E_tot(0)| / |E_tot(0)|.
 
+With --profiles-out FILE the zone profiles (time m r rho u P v: enclosed mass, radius,
+density, specific internal energy, pressure, velocity) at --profile-times go to FILE too.
+
 Reference files (analysis/reference/, 4000 zones, defaults otherwise)
 ----------------------------------------------------------------------
   evrard_1d.txt               lagrangian1d.py evrard --zones 4000 --out ...
   polytrope_collapse_1d.txt   lagrangian1d.py polytrope --zones 4000 --out ...
+  evrard_1d_profiles.txt      lagrangian1d.py evrard --zones 4000 --profiles-out ...
+                              --profile-times 0,0.5,0.8,1,1.5,3 (every 4th zone)
+  polytrope_collapse_1d_profiles.txt
+                              lagrangian1d.py polytrope --zones 4000 --profiles-out ...
+                              --profile-times 0,0.5,0.7,0.8,1,1.5,3 (every 4th zone)
 Convergence is first order in the zone number (shocks, the centre): over all
 t, max |E(4000) - E(2000)| / |E_pot(t)| = 1.5e-3 (Evrard) and 1.2e-3
 (polytrope), half the 1000 -> 2000 differences, so the 4000-zone curves are
@@ -325,8 +333,27 @@ class Lagrangian1D:
         self.steps += 1
         return True
 
-    def run(self, t_end, dt_out, log=None):
-        """Advance to t_end; return the rows (t, E_kin, E_therm, E_pot, E_tot)."""
+    def profile(self, every=1):
+        """Zone profiles of the current state: rows (time, m, r, rho, u, P, v) with m the
+        mass inside the zone's centre, r its volume-centred radius ((r_j^3 + r_{j+1}^3)/2)^(1/3),
+        v the mean of its interface velocities; every k-th zone (and always the last)."""
+        vol, rho, _, _, _ = self.zone_state(self.r, self.v, self.u)
+        P = (self.gamma - 1.0) * rho * self.u
+        rc = (0.5 * (self.r[1:] ** 3 + self.r[:-1] ** 3)) ** (1.0 / 3.0)
+        m = np.cumsum(self.dm) - 0.5 * self.dm
+        vz = 0.5 * (self.v[1:] + self.v[:-1])
+        idx = np.arange(0, self.N, max(1, int(every)))
+        if idx[-1] != self.N - 1:
+            idx = np.append(idx, self.N - 1)
+        t = np.full(len(idx), self.t)
+        return np.column_stack([t, m[idx], rc[idx], rho[idx], self.u[idx], P[idx], vz[idx]])
+
+    def run(self, t_end, dt_out, log=None, profile_times=(), profile_every=1):
+        """Advance to t_end; return the rows (t, E_kin, E_therm, E_pot, E_tot).  The zone
+        profiles at the output times nearest to profile_times are kept in self.profiles."""
+        self.profiles = []
+        if any(abs(tp) < 1e-12 for tp in profile_times):
+            self.profiles.append(self.profile(profile_every))
         n_out = int(math.floor(t_end / dt_out + 1e-9))
         out_times = [k * dt_out for k in range(n_out + 1)]
         if out_times[-1] < t_end - 1e-12:
@@ -361,6 +388,8 @@ class Lagrangian1D:
                 e = self.energies()
                 rows.append((t_next,) + e)
                 max_err = max(max_err, abs(e[3] - e0) / abs(e0))
+                if any(abs(tp - t_next) < 0.5 * dt_out for tp in profile_times if tp > 0):
+                    self.profiles.append(self.profile(profile_every))
                 k += 1
                 if log is not None and (k - 1) % max(1, n_out // 10) == 0:
                     log("  t = %6.3f  steps %8d  dt %.3e  E_kin %.6f E_therm %.6f E_pot %.6f "
@@ -419,7 +448,15 @@ def run_problem(args, problem):
                          et, info["E_therm_exact"],
                          (et - info["E_therm_exact"]) / abs(info["E_therm_exact"])))
     wall0 = _time.time()
-    rows, max_err = sim.run(args.t_end, args.dt_out, log=None if args.quiet else print)
+    ptimes = []
+    if args.profiles_out:
+        try:
+            ptimes = [float(x) for x in args.profile_times.split(",") if x.strip()]
+        except ValueError:
+            print("--profile-times must be a comma-separated list of numbers", file=sys.stderr)
+            return 2
+    rows, max_err = sim.run(args.t_end, args.dt_out, log=None if args.quiet else print,
+                            profile_times=ptimes, profile_every=args.profile_every)
     wall = _time.time() - wall0
     print("steps %d, wall %.1f s" % (sim.steps, wall))
     print("max_rel_energy_error %.3e   (max |E_tot - E_tot(0)| / |E_tot(0)|, E_tot(0) = %.8f)"
@@ -437,7 +474,34 @@ def run_problem(args, problem):
     if args.out:
         write_table(args.out, rows, meta + " max_rel_energy_error=%.3e" % max_err)
         print("wrote %s (%d rows)" % (args.out, len(rows)))
+    if args.profiles_out:
+        write_profiles(args.profiles_out, sim.profiles, meta)
+        print("wrote %s (%d profiles)" % (args.profiles_out, len(sim.profiles)))
     return 0
+
+
+PROFILE_COLUMNS = "time m r rho u P v"
+
+
+def write_profiles(path, profiles, meta):
+    """Zone profiles at several times in one table: '# time m r rho u P v', a '# ...' line
+    of run parameters, then the rows of each time in turn (read_profiles splits them)."""
+    with open(path, "w") as f:
+        f.write("# %s\n" % PROFILE_COLUMNS)
+        f.write("# %s\n" % meta)
+        for prof in profiles:
+            for row in prof:
+                f.write("%.4f %.8e %.8e %.8e %.8e %.8e %+.8e\n" % tuple(row))
+
+
+def read_profiles(path):
+    """{time: {column: array}} of a file written by write_profiles."""
+    cols = es.read_energy(path)  # the same '# names' + numbers layout
+    out = {}
+    for t in np.unique(cols["time"]):
+        sel = cols["time"] == t
+        out[float(t)] = {k: v[sel] for k, v in cols.items() if k != "time"}
+    return out
 
 
 class BadInput(Exception):
@@ -534,6 +598,12 @@ def main(argv=None):
         p.add_argument("--no-q-limiter", action="store_true",
                        help="apply q in every compressing zone (default: Christensen limiter)")
         p.add_argument("--quiet", action="store_true", help="no progress lines")
+        p.add_argument("--profiles-out", help="also write zone profiles (time m r rho u P v) "
+                       "at --profile-times to this text file")
+        p.add_argument("--profile-times", default="0,0.5,0.7,0.8,1,1.5,3",
+                       help="times of the profiles (0,0.5,0.7,0.8,1,1.5,3)")
+        p.add_argument("--profile-every", type=int, default=4,
+                       help="keep every k-th zone in the profiles (4)")
 
     pe = sub.add_parser("evrard", help="Evrard (1988) collapse",
                         description="Evrard sphere rho = M/(2 pi R^2 r), u = u0 G M/R, at rest.")

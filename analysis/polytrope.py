@@ -17,7 +17,13 @@ Prints (machine-greppable):
   virial_ratio  = (2 E_kin + 3 sum m P/rho) / |E_pot|, E_pot = 0.5 sum m Potential
                   (only if the snapshot has Potential; E_kin in the centre-of-mass
                   frame); 1 in equilibrium.
-Writes a PNG of density, pressure and radial velocity against radius.
+Writes a PNG of density (log axis), rho / rho_LE - 1, pressure (log axis) and radial
+velocity against radius, each with its legend.
+
+The Lane-Emden star is the right answer only for a star in equilibrium
+(params/polytrope_equilibrium.toml) or at t = 0.  For a collapse run (Parameters
+ic.energy_factor != 1) at t > 0 the script says so and the figure is labelled as the
+initial profile; compare a collapse with the 1D solution instead: analysis/collapse.py.
 
 Exit status: 0 ok; 1 --max-density-error exceeded; 2 bad input.
 """
@@ -159,6 +165,13 @@ def main(argv):
     density_error = float(np.sum(m[inner] * drho[inner]) / np.sum(m[inner]))
     pressure_error = float(np.sum(m[inner] * dp[inner]) / np.sum(m[inner]))
 
+    efac = float(es.param(snap, "ic.energy_factor", 1.0) or 1.0)
+    collapse = efac != 1.0 and snap["time"] > 0
+    if collapse:
+        print("note: a collapse run (ic.energy_factor = %g) at t = %g: the Lane-Emden star is its "
+              "initial state, not the answer now; density_error measures how far it has moved "
+              "from it.  Compare with the 1D solution: analysis/collapse.py RUN_DIR"
+              % (efac, snap["time"]), flush=True)
     es.report("time", snap["time"])
     es.report("particles", snap["n"])
     es.report("total_mass", mtot)
@@ -182,7 +195,8 @@ def main(argv):
         e_pot = 0.5 * float(np.sum(m * snap["pot"]))
         es.report("E_kin", e_kin)
         es.report("E_pot", e_pot)
-        es.report("E_pot_exact", star.potential_energy())
+        es.report("E_pot_lane_emden", star.potential_energy(),
+                  "-3/(5-n) G M^2/R of the Lane-Emden star" + (" (t = 0 only)" if collapse else ""))
         es.report("virial_ratio", (2.0 * e_kin + thermal) / abs(e_pot) if e_pot != 0 else np.nan,
                   "(2 E_kin + 3 sum m P/rho) / |E_pot|")
     else:
@@ -190,25 +204,43 @@ def main(argv):
 
     if not a.no_plot:
         pyplot = es.plt()
-        fig, axes = pyplot.subplots(1, 3, figsize=(15, 4.6))
+        fig, axes = pyplot.subplots(1, 4, figsize=(19, 4.6))
         rr = np.linspace(0.0, a.radius, 1000)
         sel = np.arange(snap["n"])
         if snap["n"] > 40000:
             sel = np.random.default_rng(0).choice(snap["n"], 40000, replace=False)
-        panels = [("density", snap["rho"], star.density(rr)),
-                  ("pressure", snap["pressure"], star.pressure(rr)),
-                  ("radial velocity", vr, np.zeros_like(rr))]
-        for ax, (label, q, qe) in zip(axes, panels):
+        le_label = "Lane-Emden n = %g%s" % (a.n, " (t = 0 state)" if collapse else "")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            resid = snap["rho"] / rho_le - 1.0
+        panels = [("density", snap["rho"], star.density(rr), True),
+                  ("rho / rho_LE - 1", resid, np.zeros_like(rr), False),
+                  ("pressure", snap["pressure"], star.pressure(rr), True),
+                  ("radial velocity", vr, np.zeros_like(rr), False)]
+        xmax = max(a.radius, float(np.percentile(r, 99.5))) * 1.05
+        for ax, (label, q, qe, logy) in zip(axes, panels):
             ax.plot(r[sel], q[sel], ".", ms=1.5, color="C0", label="SPH particles",
                     rasterized=True)
-            ax.plot(rr, qe, "-", color="C3", lw=1.2, label="Lane-Emden n = %g" % a.n)
-            ax.axvline(r_frac, color="0.6", ls=":", lw=0.8)
+            ax.plot(rr, qe, "-", color="C3", lw=1.2, label=le_label)
+            ax.axvline(r_frac, color="0.6", ls=":", lw=0.8, label="error region (%s)" % region)
             ax.set_xlabel("r (from the centre of mass)")
             ax.set_ylabel(label)
-            ax.set_xlim(0, max(a.radius, float(np.percentile(r, 99.5))) * 1.05)
-        axes[0].legend(fontsize=8)
-        fig.suptitle("Polytrope n = %g, t = %.4g: density error %.3g (%s)"
-                     % (a.n, snap["time"], density_error, region))
+            ax.set_xlim(0, xmax)
+            if logy:
+                ax.set_yscale("log")
+                pos = q[sel][q[sel] > 0]
+                if pos.size:
+                    ax.set_ylim(max(pos.min(), q[sel].max() * 1e-5) * 0.5, q[sel].max() * 2)
+            ax.legend(fontsize=7.5)
+        inner_resid = resid[inner & np.isfinite(resid)]
+        if inner_resid.size:
+            lim = max(0.05, float(np.percentile(np.abs(inner_resid), 99)) * 1.3)
+            axes[1].set_ylim(-lim, lim)
+        if collapse:
+            fig.suptitle("Collapse run at t = %.4g against its INITIAL Lane-Emden profile (not the "
+                         "answer at this time; see analysis/collapse.py)" % snap["time"])
+        else:
+            fig.suptitle("Polytrope n = %g, t = %.4g: density error %.3g (%s)"
+                         % (a.n, snap["time"], density_error, region))
         fig.tight_layout()
         es.save_figure(fig, a.out or es.default_png(a.snapshot, "polytrope"))
 
