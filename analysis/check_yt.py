@@ -89,9 +89,11 @@ def layout_checks(path, checks):
         checks.ok("no group Constants/Policy/FOF/Group/Subhalo", not vetoed,
                   ", ".join(vetoed))
         if "Parameters" in f:
-            clash = sorted(set(f["Parameters"].attrs.keys()) & set(hd.keys()))
-            checks.ok("no Parameters attribute shadows a Header attribute", not clash,
-                      ", ".join(clash))
+            pa = f["Parameters"].attrs
+            clash = sorted(k for k in set(pa.keys()) & set(hd.keys())
+                           if not np.array_equal(np.asarray(pa[k]), np.asarray(hd[k])))
+            checks.ok("no Parameters attribute shadows a Header attribute with another value",
+                      not clash, ", ".join(clash))
         ol = float(np.asarray(hd.get("OmegaLambda", 0.0)).ravel()[0])
         checks.ok("OmegaLambda == 0 (non-cosmological for yt)", ol == 0.0, "%g" % ol)
         units = {}

@@ -3,7 +3,14 @@
 Reading:
   read_snapshot(path)  -> dict of numpy arrays and metadata of one emden
                           (GADGET-style HDF5) snapshot
+  cgs(snap, key)       -> a field of it in cgs units (its dataset's to_cgs factor)
+  units_of(snap, key)  -> the dataset's unit text ("code mass / code length^3")
   read_energy(path)    -> dict of columns of an energy.txt file
+  read_reference(name) -> the 1D Lagrangian reference of "evrard" or
+                          "polytrope_collapse": {"energy": columns, "profiles":
+                          {time: columns}} (analysis/reference/)
+  yt_load(path)        -> yt dataset with the file's units, kernel and domain
+                          (yt's GADGET reader reads none of them from the file)
 
 Command-line plumbing shared by every script:
   ArgParser            argparse.ArgumentParser that reports bad options as a
@@ -405,6 +412,90 @@ def separation(pos, centre, box):
         L = hi - lo
         d -= L * np.round(d / L)
     return d
+
+
+_KEY_TO_DATASET = {key: d for d, key in _DATASETS}
+
+
+def cgs(snap, key):
+    """snap[key] in cgs: multiplied by its dataset's to_cgs attribute (e.g. 'rho' in g/cm^3)."""
+    if key not in snap:
+        raise AnalysisError("snapshot %s: no field %r" % (snap.get("path"), key))
+    attrs = snap["attrs"].get(_KEY_TO_DATASET.get(key, ""), {})
+    if "to_cgs" not in attrs:
+        raise AnalysisError("snapshot %s: field %r has no to_cgs attribute" % (snap.get("path"), key))
+    return snap[key] * float(np.asarray(attrs["to_cgs"]).ravel()[0])
+
+
+def units_of(snap, key):
+    """The Units attribute of the dataset behind snap[key] (code units, in words)."""
+    return snap["attrs"].get(_KEY_TO_DATASET.get(key, ""), {}).get("Units", "")
+
+
+def read_reference(name, reference_dir=None):
+    """The 1D Lagrangian reference 'evrard' or 'polytrope_collapse' (analysis/reference/):
+    {'energy': {column: array} (time E_kin E_therm E_pot E_tot, every 0.01),
+     'profiles': {time: {column: array}} (m r rho u P v of the zones)}."""
+    d = reference_dir or os.path.join(os.path.dirname(os.path.abspath(__file__)), "reference")
+    if name not in ("evrard", "polytrope_collapse"):
+        raise AnalysisError("no 1D reference %r (evrard, polytrope_collapse)" % name)
+    energy = read_energy(os.path.join(d, name + "_1d.txt"))
+    prof = read_energy(os.path.join(d, name + "_1d_profiles.txt"))
+    profiles = {}
+    for t in np.unique(prof["time"]):
+        sel = prof["time"] == t
+        profiles[float(t)] = {k: v[sel] for k, v in prof.items() if k != "time"}
+    return {"energy": energy, "profiles": profiles}
+
+
+YT_KERNELS = {"cubic": "cubic", "quartic": "quartic", "quintic": "quintic",
+              "wendland_c2": "wendland2", "wendland_c4": "wendland4", "wendland_c6": "wendland6"}
+
+
+def yt_load_kwargs(path):
+    """The yt.load keyword arguments for an emden snapshot: unit_base from its Units group,
+    kernel_name from Header/Kernel, and a bounding_box where yt cannot derive the domain
+    (open boundaries: the particles' extent plus the largest kernel support; periodic boxes
+    that are not [0, BoxSize)^3: BoxMin/BoxMax).  Returns (kwargs, needs_force_periodicity)."""
+    h5py = _h5py()
+    with h5py.File(path, "r") as f:
+        u = f["Units"].attrs
+        unit_base = {k: float(np.asarray(u[k]).ravel()[0]) for k in
+                     ("UnitLength_in_cm", "UnitMass_in_g", "UnitVelocity_in_cm_per_s")}
+        unit_base["UnitEnergy_in_cgs"] = unit_base["UnitMass_in_g"] * unit_base["UnitVelocity_in_cm_per_s"] ** 2
+        header = {k: _decode(v) for k, v in f["Header"].attrs.items()}
+        kw = {"unit_base": unit_base}
+        kname = header.get("Kernel")
+        if kname in YT_KERNELS:
+            kw["kernel_name"] = YT_KERNELS[kname]
+        periodic, lo, hi = box_of(header)
+        force = False
+        if not periodic:
+            pos = f["PartType0/Coordinates"][()]
+            hs = f["PartType0/SmoothingLength"][()] if "SmoothingLength" in f["PartType0"] else [0.0]
+            a, b = pos.min(axis=0), pos.max(axis=0)
+            margin = float(np.max(hs)) + 0.05 * float((b - a).max())
+            kw["bounding_box"] = [[float(a[i] - margin), float(b[i] + margin)] for i in range(3)]
+        elif np.any(lo != 0) or np.any(hi != hi[0]):
+            kw["bounding_box"] = [[float(lo[i]), float(hi[i])] for i in range(3)]
+            force = True
+    return kw, force
+
+
+def yt_load(path, **extra):
+    """yt.load(path) with the units, kernel and domain of the file (see yt_load_kwargs), so
+    that yt's fields come out in correct cgs.  yt's GADGET-HDF5 reader (4.1 and later)
+    takes no unit from the file: without unit_base it assumes 1 kpc, 1e10 Msun, 1 km/s."""
+    try:
+        import yt
+    except ImportError:
+        raise AnalysisError("yt is not importable by %s (Debian: python3-yt)" % sys.executable)
+    kw, force = yt_load_kwargs(path)
+    kw.update(extra)
+    ds = yt.load(path, **kw)
+    if force:
+        ds.force_periodicity()
+    return ds
 
 
 # --------------------------------------------------------------- energy.txt
