@@ -206,8 +206,10 @@ def main(argv):
         if abs(times[k] - tref) < 0.026:
             chosen.append((tref, snaps_all[k]))
     if not a.no_plot:
-        title = ("%s, N = %d: SPH (solid) against the 1D Lagrangian solution (dashed)"
-                 % (problem.replace("_", " "), first["n"]))
+        title = ("%s, N = %d: SPH (solid) against the 1D Lagrangian solution (dashed)\n"
+                 "difference from 1D / |E_pot|: %s;  max |dE_tot| / |E_tot(0)| = %.2g"
+                 % (problem.replace("_", " "), first["n"],
+                    ", ".join("%.3g at t = %g" % (d[0], tt) for tt, d in sorted(diffs.items())), err))
         energy_plot(run, ref, err, title, os.path.join(a.run_dir, "collapse_energy.png"))
         snaps = [(tref, es.read_snapshot(path, fields=("rho",))) for tref, path in chosen]
         if snaps:

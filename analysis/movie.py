@@ -55,8 +55,14 @@ def project(x, y, mass, H, weight, lo, width, npix):
         s = w.sum()
         if s <= 0:
             continue
-        # normalise on the pixels so that every particle deposits exactly its mass
-        stamp = w * (mass[k] / (s * dx * dx))
+        inside = (x[k] - h >= lo[0] and x[k] + h <= lo[0] + width and
+                  y[k] - h >= lo[1] and y[k] + h <= lo[1] + width)
+        if inside:
+            # normalise on the pixels so that every particle deposits exactly its mass
+            stamp = w * (mass[k] / (s * dx * dx))
+        else:
+            # cut by the edge of the view: the analytic normalisation (only the part inside)
+            stamp = w * (mass[k] * 4.0 / (np.pi * h * h))
         sig[i0:i1, j0:j1] += stamp
         if wsig is not None:
             wsig[i0:i1, j0:j1] += stamp * weight[k]

@@ -278,7 +278,10 @@ def main(argv):
     es.report("shock_radius_shell_density", R_shell, "peak of shell mass / shell volume")
     es.report("shock_radius_densest_particle", R_particle)
     es.report("peak_density", rho_bin[kpk])
-    es.report("peak_density_exact", a.rho0 * (gamma + 1.0) / (gamma - 1.0))
+    rho_peak_exact = a.rho0 * (gamma + 1.0) / (gamma - 1.0)
+    es.report("peak_density_exact", rho_peak_exact, "rho0 (gamma+1)/(gamma-1), at the shock")
+    es.report("peak_density_ratio", rho_bin[kpk] / rho_peak_exact,
+              "binned SPH peak / similarity peak (SPH spreads the jump over ~2 h)")
     e_tot = float(np.sum(snap["mass"] * (0.5 * (snap["vel"] ** 2).sum(axis=1) + snap["u"])))
     es.report("energy_particles", e_tot, "sum m (v^2/2 + u)")
 
@@ -298,14 +301,16 @@ def main(argv):
             ax.plot(r[sel], q[sel], ".", ms=1, color="0.6", label="particles", rasterized=True)
             ax.plot(centres, qb, "o", ms=3, color="C0", label="binned (mass-weighted)")
             ax.plot(rr, qe, "-", color="C3", lw=1.2, label="exact Sedov-Taylor")
-            ax.axvline(R_sph, color="C0", ls=":", lw=0.8)
-            ax.axvline(R_exact, color="C3", ls=":", lw=0.8)
+            ax.axvline(R_sph, color="C0", ls=":", lw=0.8, label="SPH shock radius")
+            ax.axvline(R_exact, color="C3", ls=":", lw=0.8, label="exact shock radius")
             ax.set_xlabel("r")
             ax.set_ylabel(label)
             ax.set_xlim(0, rmax)
-        axes[0].legend(fontsize=8)
-        fig.suptitle("Sedov-Taylor t = %.4g: R_sph = %.4f, R_exact = %.4f (rel. error %.3g)"
-                     % (t, R_sph, R_exact, rel))
+            ax.legend(fontsize=7.5, loc="upper left")
+        fig.suptitle("Sedov-Taylor t = %.4g: peak density %.3g against %.3g of the similarity "
+                     "solution (%.0f%%); shock radius %.4f against %.4f (rel. error %.3g)"
+                     % (t, rho_bin[kpk], rho_peak_exact, 100 * rho_bin[kpk] / rho_peak_exact,
+                        R_sph, R_exact, rel), fontsize=10)
         fig.tight_layout()
         es.save_figure(fig, a.out or es.default_png(a.snapshot, "sedov"))
 
