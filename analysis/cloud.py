@@ -152,10 +152,12 @@ def main(argv):
         ax[1][0].set_ylabel("Mach number")
         ax[1][0].legend(fontsize=8)
         picks = sorted({0, len(snaps) // 2, len(snaps) - 1})
+        lall = np.concatenate([np.log10(snaps[j]["rho"] / rho0) for j in picks])
+        edges = np.linspace(lall.min(), lall.max() + 1e-9, 41)
         for j in picks:
             s = snaps[j]
             lr = np.log10(s["rho"] / rho0)
-            h, e = np.histogram(lr, bins=40, weights=s["mass"] / s["mass"].sum())
+            h, e = np.histogram(lr, bins=edges, weights=s["mass"] / s["mass"].sum())
             w = e[1] - e[0]
             ax[1][1].step(0.5 * (e[1:] + e[:-1]), h / w, where="mid", label="t = %.3g" % s["time"])
         ax[1][1].set_yscale("log")

@@ -158,11 +158,8 @@ def parse_number(text):
 
 
 def default_png(path, suffix):
-    """'<dir>/<stem>_<suffix>.png' next to the input file ('<dir>/<suffix>.png' when the
-    stem is the suffix itself: energy.txt -> energy.png, not energy_energy.png)."""
+    """'<dir>/<stem>_<suffix>.png' next to the input file."""
     stem, _ = os.path.splitext(path)
-    if os.path.basename(stem) == suffix:
-        return stem + ".png"
     return "%s_%s.png" % (stem, suffix)
 
 

@@ -107,7 +107,11 @@ def main(argv):
     p.add_argument("--no-plot", action="store_true", help="print the figures only, no PNG")
     a = p.parse_args(argv)
     bounds = es.Bounds()
-    out = None if a.no_plot else (a.out or es.default_png(a.energy_txt, "energy"))
+    if os.path.basename(a.energy_txt) == "energy.txt":
+        default = os.path.join(os.path.dirname(a.energy_txt), "energy.png")  # not energy_energy.png
+    else:
+        default = es.default_png(a.energy_txt, "energy")
+    out = None if a.no_plot else (a.out or default)
     analyse(a.energy_txt, out, a.max_rel_error, bounds, a.reference)
     return bounds.exit_status()
 

@@ -44,7 +44,7 @@ if ! "$PY" -c 'import numpy, scipy, h5py, matplotlib' 2>/dev/null; then
 fi
 
 # ---- --help of every script, bad input
-for s in riemann sod sedov energy evrard polytrope check_yt synth; do
+for s in riemann sod sedov energy evrard polytrope check_yt synth collapse cloud movie check_pynbody; do
   run 0 "help_$s" "$PY" "$A/$s.py" --help
 done
 run 2 missing_file "$PY" "$A/sod.py" "$T/nope.hdf5"
@@ -87,7 +87,7 @@ within sedov_tight xi0 1.0327 1.0329
 # ---- energy.txt
 run 0 energy "$PY" "$A/energy.py" "$T/energy.txt" --max-rel-error 2e-4
 within energy max_rel_energy_error 0.99e-4 1.01e-4
-png "$T/energy_energy.png"
+png "$T/energy.png"   # energy.txt -> energy.png (not energy_energy.png)
 run 1 energy_zero "$PY" "$A/energy.py" "$T/zero.txt" --max-rel-error 1e-4 --no-plot
 has energy_zero "E_tot(0) = 0"
 within energy_zero max_rel_energy_error 0.99e-3 1.01e-3
@@ -102,6 +102,17 @@ png "$T/evrard/evrard_profiles.png"
 run 1 evrard_typed "$PY" "$A/evrard.py" "$T/evrard_typed" --time 0.45 --max-rel-error 1e-4 --no-plot
 has evrard_typed "^snapshot = .*snapshot_0001.hdf5"
 within evrard_typed gamma 1.6666 1.6667
+
+# ---- movie frames of a run folder (no MP4 here); collapse.py needs a reference problem
+run 0 movie "$PY" "$A/movie.py" "$T/evrard" --pixels 32 --no-mp4
+within movie frames 2 100
+png "$T/evrard/movie/frame_0000.png"
+run 2 collapse_nodir "$PY" "$A/collapse.py" "$T/nope"
+has collapse_nodir "^analysis: error: .*no snapshot_NNNN.hdf5"
+
+# ---- pynbody's reader logic: synthetic files lack the OWLS VarDescription attributes
+run 1 pynbody_synth "$PY" "$A/check_pynbody.py" "$T/star.hdf5"
+has pynbody_synth "FAIL .*VarDescription present"
 
 # ---- polytrope n = 1.5 sampled from Lane-Emden, offset centre
 run 0 polytrope "$PY" "$A/polytrope.py" "$T/poly.hdf5" --max-density-error 1e-8
