@@ -158,7 +158,9 @@ def main(argv):
         region = "within %g R" % a.radius_fraction
     inner = r <= r_frac
     rho_le = star.density(r)
-    p_le = star.pressure(r)
+    # a collapse run starts with u (so P) multiplied by ic.energy_factor
+    p_fac = float(es.param(snap, "ic.energy_factor", 1.0) or 1.0)
+    p_le = p_fac * star.pressure(r)
     with np.errstate(divide="ignore", invalid="ignore"):
         drho = np.abs(snap["rho"] / rho_le - 1.0)
         dp = np.abs(snap["pressure"] / p_le - 1.0)
@@ -214,7 +216,7 @@ def main(argv):
             resid = snap["rho"] / rho_le - 1.0
         panels = [("density", snap["rho"], star.density(rr), True),
                   ("rho / rho_LE - 1", resid, np.zeros_like(rr), False),
-                  ("pressure", snap["pressure"], star.pressure(rr), True),
+                  ("pressure", snap["pressure"], p_fac * star.pressure(rr), True),
                   ("radial velocity", vr, np.zeros_like(rr), False)]
         xmax = max(a.radius, float(np.percentile(r, 99.5))) * 1.05
         for ax, (label, q, qe, logy) in zip(axes, panels):
