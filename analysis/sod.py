@@ -56,15 +56,15 @@ def plot(a, snap, t, gamma, x, vx, l1):
     for ax, (q, qe, label, key) in zip(axes.ravel(), panels):
         ax.plot(x[ids], q[ids], ".", ms=1.5, color="C0", label="SPH particles",
                 rasterized=True)
-        ax.plot(xs, qe, "-", color="C3", lw=1.2, label="exact")
-        for edge in (a.x0 - a.xrange, a.x0 + a.xrange):
-            ax.axvline(edge, color="0.7", ls=":", lw=0.8)
+        ax.plot(xs, qe, "-", color="C3", lw=1.2, label="exact Riemann solution")
+        for k, edge in enumerate((a.x0 - a.xrange, a.x0 + a.xrange)):
+            ax.axvline(edge, color="0.7", ls=":", lw=0.8, label="L1 region" if k == 0 else None)
+        ax.legend(fontsize=7.5)
         ax.set_ylabel(label)
         ax.set_title("L1 = %.4g" % l1[key], fontsize=9)
     for ax in axes[1]:
         ax.set_xlabel("x")
         ax.set_xlim(lo, hi)
-    axes[0, 0].legend(fontsize=8)
     fig.suptitle("Sod shock tube, t = %.4g, gamma = %.4g, %d particles" % (t, gamma, snap["n"]))
     fig.tight_layout()
     es.save_figure(fig, a.out or es.default_png(a.snapshot, "sod"))
