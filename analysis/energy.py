@@ -59,7 +59,7 @@ def energy_figure(cols, err_scale, title, path, reference=None):
         for c, col in (("E_kin", "C0"), ("E_therm", "C1"), ("E_pot", "C2")):
             ax1.plot(ref["time"], ref[c], "--", color=col, lw=1.0, label="%s %s" % (c, label))
     ax1.set_ylabel("energy (code units)")
-    ax1.legend(fontsize=8)
+    ax1.legend(fontsize=7.5, ncol=2, loc="lower right")
     ax1.set_title(title, fontsize=10)
     ax2.plot(t, (etot - etot[0]) / err_scale, "k-", label="(E_tot - E_tot(0)) / scale")
     ax2.legend(fontsize=8)
