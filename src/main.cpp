@@ -133,7 +133,11 @@ int main(int argc, char** argv) {
       emden::Simulation sim(params);
       sim.start(emden::make_initial_conditions(params));
       try {
-        sim.write_snapshot_file(cli.output);
+        // An initial-condition file for emden, SWIFT and GADGET-4: open boundaries are
+        // shifted into a box for SWIFT, and no XDMF file is written beside it.
+        emden::SnapshotMeta meta = sim.snapshot_meta();
+        meta.initial_conditions = true;
+        emden::write_snapshot(cli.output, sim.particles(), meta);
       } catch (const emden::InputError&) {
         throw;
       } catch (const std::exception& e) {

@@ -283,15 +283,7 @@ SnapshotMeta Simulation::snapshot_meta() const {
   m.kernel_name = kernel_.name();
   m.kernel_support = kernel_.support();
   m.box = domain_.box();
-  const double L = params_.get_double("units.length_cm");
-  const double M = params_.get_double("units.mass_g");
-  double T = params_.get_double("units.time_s");
-  if (T == 0.0) {
-    // G = 1 in code units:  T = sqrt(L^3 / (G_cgs M))
-    const double G_cgs = 6.67430e-8;
-    T = std::sqrt(L * L * L / (G_cgs * M));
-  }
-  m.units = RunUnits{L, M, T};
+  m.units = run_units_from_params(params_);
   m.gravity = static_cast<bool>(gravity_);
   m.parameters = params_.resolved();
   return m;
