@@ -4,4 +4,5 @@
 
 int bench_gravity(int argc, char** argv);           // bench_emden gravity [N...]
 int bench_gravity_accuracy(int argc, char** argv);  // bench_emden gravity-accuracy [--all]
+int bench_gravity_step(int argc, char** argv);      // bench_emden gravity-step [--plummer N | --file F]
 int bench_hydro(int argc, char** argv);            // bench_emden hydro [N...]

@@ -7,6 +7,12 @@
 //                                     (adaptive softening) and on 10 Plummer clumps;
 //                                     --all adds the relative criterion and the cell-side
 //                                     node size for comparison
+//   bench_emden gravity-step [--plummer N | --file SNAPSHOT] [--reps R] [--theta T]
+//                                     one force evaluation (tree build + gravity) on a
+//                                     centrally concentrated set: a Plummer sphere (a = 0.05,
+//                                     truncated at 20 a, h = 1.2 (m/rho)^(1/3), adaptive
+//                                     softening; default N = 1e5) or a snapshot's particles
+//                                     (h from SmoothingLength); medians of R calls (default 5)
 #include <omp.h>
 
 #include <algorithm>
@@ -22,6 +28,7 @@
 
 #include "bench.hpp"
 #include "gravity/gravity.hpp"
+#include "io/snapshot.hpp"
 
 using namespace emden;
 
@@ -116,6 +123,30 @@ Particles plummer_clumps(std::size_t n, int clumps, unsigned seed) {
   for (std::size_t i = 0; i < n; ++i) {
     double rho = 0;
     for (const Vec3& x : c) rho += 3 * mc / (4 * kPi * a * a * a) * std::pow(1 + norm2(p.pos[i] - x) / (a * a), -2.5);
+    p.h[i] = 1.2 * std::cbrt(p.mass[i] / rho);
+  }
+  return p;
+}
+
+// One Plummer sphere (scale a = 0.05, truncated at 20 a) about the origin, h from the
+// analytic density: a stand-in for a collapsed core (most pairs near the centre softened).
+Particles plummer_sphere(std::size_t n, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  std::normal_distribution<double> N(0.0, 1.0);
+  const double a = 0.05;
+  Particles p = make(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    double r;
+    do {
+      double u;
+      do u = U(rng);
+      while (u <= 0);
+      r = a / std::sqrt(std::pow(u, -2.0 / 3.0) - 1.0);
+    } while (r > 20 * a);
+    Vec3 d(N(rng), N(rng), N(rng));
+    p.pos[i] = d * (r / norm(d));
+    const double rho = 3.0 / (4 * kPi * a * a * a) * std::pow(1 + r * r / (a * a), -2.5);
     p.h[i] = 1.2 * std::cbrt(p.mass[i] / rho);
   }
   return p;
@@ -232,5 +263,65 @@ int bench_gravity_accuracy(int argc, char** argv) {
       }
     }
   }
+  return 0;
+}
+
+int bench_gravity_step(int argc, char** argv) {
+  std::size_t n = 100000;
+  int reps = 5;
+  double theta = 0.5;
+  std::string file;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--plummer") == 0) n = static_cast<std::size_t>(std::atof(argv[i + 1]));
+    else if (std::strcmp(argv[i], "--file") == 0) file = argv[i + 1];
+    else if (std::strcmp(argv[i], "--reps") == 0) reps = std::atoi(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--theta") == 0) theta = std::atof(argv[i + 1]);
+    else {
+      std::fprintf(stderr, "gravity-step: unknown option %s\n", argv[i]);
+      return 2;
+    }
+  }
+  const Kernel K("cubic");
+  Particles base;
+  std::string what;
+  if (!file.empty()) {
+    base = read_initial_conditions(file).particles;
+    what = file;
+  } else {
+    base = plummer_sphere(n, 4321);
+    what = "Plummer sphere a = 0.05";
+  }
+  GravitySettings s;
+  s.theta = theta;
+  Gravity grav(K, s);
+  Particles p = base;
+  Octree tree;
+  std::vector<double> tb, tg, tc;
+  GravityStats st;
+  for (int rep = 0; rep < reps; ++rep) {
+    p = base;
+    const double t0 = now();
+    tree.build(p, Box{}, K.support());
+    const double t1 = now(), c1 = cpu_now();
+    st = grav.compute(p, tree);
+    tg.push_back(now() - t1);
+    tc.push_back(cpu_now() - c1);
+    tb.push_back(t1 - t0);
+  }
+  double chk = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) chk += norm(p.acc_grav[i]) + p.potential[i];
+  // FNV-1a over the bytes of acc_grav and potential: equal hashes = bitwise equal results.
+  unsigned long long hash = 1469598103934665603ULL;
+  auto mix = [&hash](const void* data, std::size_t bytes) {
+    const unsigned char* b = static_cast<const unsigned char*>(data);
+    for (std::size_t k = 0; k < bytes; ++k) hash = (hash ^ b[k]) * 1099511628211ULL;
+  };
+  mix(p.acc_grav.data(), p.size() * sizeof(Vec3));
+  mix(p.potential.data(), p.size() * sizeof(double));
+  const double g = median3(tg);
+  std::printf("gravity-step: %s, N = %zu, theta %.2f, %d threads: tree %.4f s, gravity %.4f s (CPU %.4f s), "
+              "%.3f us/particle, %.0f interactions/particle (%.0f particle, %.0f node), checksum %.17g hash %016llx\n",
+              what.c_str(), p.size(), theta, omp_get_max_threads(), median3(tb), g, median3(tc), 1e6 * g / p.size(),
+              st.interactions_per_particle, st.particle_interactions / p.size(), st.node_interactions / p.size(), chk, hash);
   return 0;
 }

@@ -16,6 +16,7 @@ struct Command {
 const Command kCommands[] = {
     {"hydro", bench_hydro, "SPH density + forces cost per particle vs N and threads [N...] (default 1e4 1e5 1e6)"},
     {"gravity", bench_gravity, "tree build and gravity time vs N [N...] (default 1e4 1e5 1e6)"},
+    {"gravity-step", bench_gravity_step, "one tree build + gravity call on a concentrated set [--plummer N | --file F] [--reps R]"},
     {"gravity-accuracy", bench_gravity_accuracy, "tree force errors against direct summation (markdown table)"},
 };
 

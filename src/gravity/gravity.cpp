@@ -123,38 +123,76 @@ inline double point_box_d2(const double c[3], const Vec3& amin, const Vec3& amax
   return d2;
 }
 
+// Softened pairs waiting for their kernel evaluation (SIMD over pairs, see soft_block): in
+// the order they were met, which is each target's list order; entries n .. n+7 are padding.
+struct alignas(64) SoftPairs {
+  static constexpr int kCap = 256;
+  double dx[kCap + 8], dy[kCap + 8], dz[kCap + 8], r2[kCap + 8];
+  double hi[kCap + 8], hinvi[kCap + 8], hj[kCap + 8], hinvj[kCap + 8];
+  double f[kCap + 8], ph[kCap + 8];
+  int t[kCap + 8], j[kCap + 8];
+  int n = 0;
+};
+
 struct alignas(64) Targets {
   // Entries n .. n+7 are padding (copies of the last target) for partial SIMD blocks.
-  double x[kChunk + 8], y[kChunk + 8], z[kChunk + 8], h[kChunk + 8];
+  double x[kChunk + 8], y[kChunk + 8], z[kChunk + 8], h[kChunk + 8], hinv[kChunk + 8];
   double ax[kChunk + 8], ay[kChunk + 8], az[kChunk + 8], pot[kChunk + 8];
   double sax[kChunk + 8], say[kChunk + 8], saz[kChunk + 8], spot[kChunk + 8];  // softened pairs
   int idx[kChunk + 8];
   int n = 0;
+  SoftPairs sp;
 };
+
+using gravity_detail::SoftKernel;
 
 // What the softened pairs need besides the targets.
 struct SoftContext {
   const double* pos;   // x, y, z of every particle
   const double* mass;
   const double* eps;   // softening lengths
+  const double* epsinv; // 1 / eps
   double zeta;         // kernel support in units of h
   const Kernel* kernel;
+  const SoftKernel* sk;
 };
 
-// One softened pair (inside a softening radius, or coincident), accumulated into the
-// target's separate softened sums.  Called from every SIMD copy, never inlined into them,
-// so the scalar arithmetic is the same code whichever copy runs.
-__attribute__((noinline)) void soft_pair_add(const SoftContext& c, Targets& T, int t, int j) {
+// One softened pair (inside a softening radius, or coincident) of target t and particle
+// j: queued in T.sp for the SIMD kernel evaluation (the target itself is skipped).
+inline void soft_pair_push(const SoftContext& c, Targets& T, int t, int j) {
   if (j == T.idx[t]) return;  // no self interaction
+  SoftPairs& S = T.sp;
+  const int k = S.n++;
   const double dx = c.pos[3 * j] - T.x[t], dy = c.pos[3 * j + 1] - T.y[t], dz = c.pos[3 * j + 2] - T.z[t];
-  const double r2 = dx * dx + dy * dy + dz * dz;
-  double f, ph;
-  softened_pair(*c.kernel, c.zeta, r2, T.h[t], c.eps[j], f, ph);
-  const double mf = c.mass[j] * f;
-  T.sax[t] += mf * dx;
-  T.say[t] += mf * dy;
-  T.saz[t] += mf * dz;
-  T.spot[t] += c.mass[j] * ph;
+  S.dx[k] = dx;
+  S.dy[k] = dy;
+  S.dz[k] = dz;
+  S.r2[k] = dx * dx + dy * dy + dz * dz;
+  S.hi[k] = T.h[t];
+  S.hinvi[k] = T.hinv[t];
+  S.hj[k] = c.eps[j];
+  S.hinvj[k] = c.epsinv[j];
+  S.t[k] = t;
+  S.j[k] = j;
+}
+
+// Accumulates the queued pairs (S.f, S.ph evaluated) into the targets' softened sums, in
+// queue order, and empties the queue.  Coincident pairs (r2 = 0) take the scalar path.
+// Called from every SIMD copy, never inlined into them, so this scalar arithmetic is the
+// same code whichever copy runs.
+__attribute__((noinline)) void soft_pairs_accumulate(const SoftContext& c, Targets& T) {
+  SoftPairs& S = T.sp;
+  for (int k = 0; k < S.n; ++k) {
+    const int t = S.t[k], j = S.j[k];
+    double f = S.f[k], ph = S.ph[k];
+    if (S.r2[k] == 0.0) softened_pair(*c.kernel, c.zeta, 0.0, S.hi[k], S.hj[k], f, ph);
+    const double mf = c.mass[j] * f;
+    T.sax[t] += mf * S.dx[k];
+    T.say[t] += mf * S.dy[k];
+    T.saz[t] += mf * S.dz[k];
+    T.spot[t] += c.mass[j] * ph;
+  }
+  S.n = 0;
 }
 
 }  // namespace
@@ -266,6 +304,21 @@ GravitySettings GravitySettings::from_params(const Params& params) {
 Gravity::Gravity(const Kernel& kernel, const GravitySettings& s)
     : kernel_(kernel), s_(s), zeta_(kernel.support()) {
   if (!(s_.softening >= 0)) throw std::invalid_argument("Gravity: softening must be >= 0");
+  SoftKernel& sk = soft_kernel_;
+  const std::vector<Kernel::GravitySegment> segs = kernel.gravity_segments();
+  if (segs.empty() || segs.size() > SoftKernel::kMaxSeg) throw std::logic_error("Gravity: unexpected kernel segments");
+  sk.nseg = static_cast<int>(segs.size());
+  sk.zeta = zeta_;
+  for (int k = 0; k < sk.nseg; ++k) {
+    sk.hi[k] = segs[k].hi;
+    sk.mass_const[k] = segs[k].mass_const;
+    sk.fdeg[k] = segs[k].force_poly.degree;
+    sk.pdeg[k] = segs[k].pot_poly.degree;
+    for (int d = 0; d <= Poly::kMaxDegree; ++d) {
+      sk.fc[k][d] = segs[k].force_poly.c[d];
+      sk.pc[k][d] = segs[k].pot_poly.c[d];
+    }
+  }
 }
 
 void Gravity::compute_moments(const Particles& p, const Octree& tree) {
@@ -420,7 +473,11 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
     throw std::logic_error("Gravity::compute: the tree was not built on these particles");
 
   eps_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) eps_[i] = eps_of(p, i);
+  epsinv_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    eps_[i] = eps_of(p, i);
+    epsinv_[i] = 1.0 / eps_[i];
+  }
   compute_moments(p, tree);
 
   const int nnodes = static_cast<int>(nodes.size());
@@ -444,7 +501,8 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
   const double* mass = p.mass.data();
   const double* eps = eps_.data();
   const SimdOps ops = simd_ops();
-  const SoftContext sc{pos, mass, eps, zeta_, &kernel_};
+  const SoftContext sc{pos, mass, eps, epsinv_.data(), zeta_, &kernel_,
+                       &soft_kernel_};
   long long n_node = 0, n_part = 0;
 
   // Small problems run on one thread: a parallel region costs more than it saves there.
@@ -452,6 +510,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
   {
     gravity_detail::Lists& L = lists_[omp_get_thread_num()];
     Targets T;
+    T.sp.n = 0;
 #pragma omp for schedule(dynamic)
     for (int g = 0; g < ngroups; ++g) {
       const gravity_detail::Group& grp = groups[g];
@@ -509,6 +568,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
           T.y[t] = p.pos[j].y;
           T.z[t] = p.pos[j].z;
           T.h[t] = eps[j];
+          T.hinv[t] = epsinv_[j];
           T.idx[t] = j;
           T.ax[t] = T.ay[t] = T.az[t] = T.pot[t] = 0.0;
           T.sax[t] = T.say[t] = T.saz[t] = T.spot[t] = 0.0;

@@ -60,6 +60,16 @@ struct WalkNode {
   int flags;                // kLeaf | kMassless
   static constexpr int kLeaf = 1, kMassless = 2;
 };
+// The kernel's softened force and potential as plain coefficient arrays (from
+// Kernel::gravity_segments), for the SIMD copies of Kernel::force_pot.
+struct SoftKernel {
+  static constexpr int kMaxSeg = 4;
+  int nseg = 0;
+  double zeta = 2;
+  double hi[kMaxSeg], mass_const[kMaxSeg];
+  int fdeg[kMaxSeg], pdeg[kMaxSeg];
+  double fc[kMaxSeg][Poly::kMaxDegree + 1], pc[kMaxSeg][Poly::kMaxDegree + 1];
+};
 // Instruction set of the tree's inner loops: 0 SSE2, 1 AVX2, 2 AVX-512.  All give bitwise
 // identical results; the default is the best the CPU supports.  For tests and benchmarks.
 int simd_level();
@@ -129,7 +139,9 @@ class Gravity {
   NodeSize node_size_ = NodeSize::ComCorner;
   std::vector<NodeMoments> moments_;
   std::vector<gravity_detail::WalkNode> walk_;
-  std::vector<double> eps_;  // per particle softening length (the kernel's h)
+  std::vector<double> eps_;     // per particle softening length (the kernel's h)
+  std::vector<double> epsinv_;  // 1 / eps_
+  gravity_detail::SoftKernel soft_kernel_;
   std::vector<gravity_detail::Group> groups_;  // target groups of the current call
 
   std::vector<gravity_detail::Lists> lists_;  // one per thread, reused between calls

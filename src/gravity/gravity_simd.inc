@@ -2,7 +2,8 @@
 // inside its own namespace and (for AVX2 / AVX-512) a `#pragma GCC target` region.  No
 // headers are included here: everything the loops use is compiled for the region's target.
 //
-// Requires from the includer: struct Targets, struct SoftContext, soft_pair_add, and
+// Requires from the includer: structs Targets, SoftPairs, SoftContext, SoftKernel,
+// soft_pair_push, soft_pairs_accumulate, and
 // EMDEN_SIMD_MAX = the widest vector in doubles (2, 4 or 8) that the region may use.
 //
 // Each target is one SIMD lane and accumulates over the sources in list order with the same
@@ -44,9 +45,32 @@ inline void vadd_store(double* p, V v) {
   a += v;
   __builtin_memcpy(p, &a, sizeof a);
 }
+// Broadcast (not V{} + a: that costs a scalar add per call, 0 + a being inexact for a = -0).
+template <class V>
+struct VSet;
+template <>
+struct VSet<vd2> {
+#if defined(__SSE2__)
+  static vd2 get(double a) { return (vd2)_mm_set1_pd(a); }
+#else
+  static vd2 get(double a) { return vd2{a, a}; }
+#endif
+};
+#if EMDEN_SIMD_MAX >= 4
+template <>
+struct VSet<vd4> {
+  static vd4 get(double a) { return (vd4)_mm256_set1_pd(a); }
+};
+#endif
+#if EMDEN_SIMD_MAX >= 8
+template <>
+struct VSet<vd8> {
+  static vd8 get(double a) { return (vd8)_mm512_set1_pd(a); }
+};
+#endif
 template <class V>
 inline V vset(double a) {
-  return V{} + a;
+  return VSet<V>::get(a);
 }
 
 // Newtonian particle ranges [r[2k], r[2k+1]): a += m d / r^3, pot += m / r (d = x_j - x_t).
@@ -105,6 +129,76 @@ inline unsigned inside_bits(vd2 r2, vd2 rs2) {
 }
 #endif
 
+// Kernel::force_pot(r / h) scaled to a pair's separation as in softened_pair's one():
+// fo = F(q) / (h^2 r), po = Phi(q) / h, Newtonian for r >= zeta h; same operations, lane
+// by lane, as the scalar code (segments evaluated for every lane, then selected).
+template <class V>
+inline void soft_one(const SoftKernel& K, V r, V rinv, V h, V hinv, V& fo, V& po) {
+  using VI = decltype(r < r);
+  const V one = vset<V>(1.0), zero = vset<V>(0.0);
+  const V q = r * hinv;
+  VI sel = VI{};
+  for (int k = 1; k < K.nseg; ++k) sel = q >= vset<V>(K.hi[k - 1]) ? VI{} + k : sel;
+  V f = zero, ph = zero;
+  for (int k = 0; k < K.nseg; ++k) {
+    V fk = zero, pk = zero;
+    for (int d = K.fdeg[k]; d >= 0; --d) fk = fk * q + vset<V>(K.fc[k][d]);
+    for (int d = K.pdeg[k]; d >= 0; --d) pk = pk * q + vset<V>(K.pc[k][d]);
+    if (K.mass_const[k] != 0.0) {
+      const V qi = one / q;
+      const V mc = vset<V>(K.mass_const[k]);
+      fk = mc * qi * qi + fk;
+      pk = mc * qi + pk;
+    }
+    const VI in = sel == k;
+    f = in ? fk : f;
+    ph = in ? pk : ph;
+  }
+  const VI qfar = q >= vset<V>(K.zeta);
+  f = qfar ? one / (q * q) : f;
+  ph = qfar ? one / q : ph;
+  f = f * (hinv * hinv * rinv);
+  ph = ph * hinv;
+  const VI far = r >= vset<V>(K.zeta) * h;
+  fo = far ? rinv * rinv * rinv : f;
+  po = far ? rinv : ph;
+}
+
+// Pair force factor and potential of queued pairs k .. k+W-1 (softened_pair's arithmetic;
+// coincident pairs are redone by soft_pairs_accumulate).
+template <class V>
+inline void soft_eval_block(const SoftKernel& K, SoftPairs& S, int k) {
+  const V r2 = vload<V>(S.r2 + k), hi = vload<V>(S.hi + k), hj = vload<V>(S.hj + k);
+  const V r = vsqrt(r2);
+  const V rinv = vset<V>(1.0) / r;
+  V fi, pi, fj, pj;
+  soft_one(K, r, rinv, hi, vload<V>(S.hinvi + k), fi, pi);
+  soft_one(K, r, rinv, hj, vload<V>(S.hinvj + k), fj, pj);
+  const auto same = hj == hi;
+  const V half = vset<V>(0.5);
+  const V f = same ? fi : half * (fi + fj);
+  const V ph = same ? pi : half * (pi + pj);
+  __builtin_memcpy(S.f + k, &f, sizeof f);
+  __builtin_memcpy(S.ph + k, &ph, sizeof ph);
+}
+
+// Evaluates the queued softened pairs with the widest vector and accumulates them.
+inline void soft_flush(const SoftContext& c, Targets& T) {
+  SoftPairs& S = T.sp;
+  if (S.n == 0) return;
+  for (int k = S.n; k < S.n + 8; ++k) {  // harmless padding
+    S.r2[k] = S.hi[k] = S.hinvi[k] = S.hj[k] = S.hinvj[k] = 1.0;
+  }
+#if EMDEN_SIMD_MAX >= 8
+  for (int k = 0; k < S.n; k += 8) soft_eval_block<vd8>(*c.sk, S, k);
+#elif EMDEN_SIMD_MAX >= 4
+  for (int k = 0; k < S.n; k += 4) soft_eval_block<vd4>(*c.sk, S, k);
+#else
+  for (int k = 0; k < S.n; k += 2) soft_eval_block<vd2>(*c.sk, S, k);
+#endif
+  soft_pairs_accumulate(c, T);
+}
+
 template <class V>
 inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t) {
   const V x0 = vload<V>(T.x + t), y0 = vload<V>(T.y + t), z0 = vload<V>(T.z + t);
@@ -137,7 +231,10 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
       while (bits) {
         const int l = __builtin_ctz(bits);
         bits &= bits - 1;
-        if (l < lanes) soft_pair_add(c, T, t + l, j);
+        if (l < lanes) {
+          soft_pair_push(c, T, t + l, j);
+          if (T.sp.n == SoftPairs::kCap) soft_flush(c, T);
+        }
       }
     }
   }
@@ -209,6 +306,7 @@ void newton(const double* pos, const double* mass, const int* ranges, int nr, Ta
 
 void soft(const SoftContext& c, const int* ranges, int nr, Targets& T) {
   cover(T.n, [&](auto v, int t) { soft_block<decltype(v)>(c, ranges, nr, T, t); });
+  soft_flush(c, T);
 }
 
 void multipoles(const double* mom, int stride, const int* idx, int nn, Targets& T) {

@@ -64,6 +64,20 @@ class Kernel {
   double pot(double q) const;            // Phi(q), equals 1/q beyond the support
   double force(double q) const;          // M(q)/q^2 (finite at q = 0: equals 0)
   double dphi_dh(double q) const;        // Phi(q) - M(q)/q
+  // The pieces of force_pot, segment by segment, for vectorised copies of it (the gravity
+  // tree's softened pairs): segment k covers q < hi (and q >= the previous hi; the first
+  // segment starts at 0, the last one ends at zeta); on it force = mass_const/q^2 +
+  // force_poly(q) and pot = mass_const/q + pot_poly(q), the mass_const terms only where
+  // mass_const != 0 -- exactly the operations force_pot performs.
+  struct GravitySegment {
+    double hi, mass_const;
+    Poly force_poly, pot_poly;
+  };
+  std::vector<GravitySegment> gravity_segments() const {
+    std::vector<GravitySegment> out;
+    for (const Segment& s : segs_) out.push_back({s.hi, s.mass_const, s.force_poly, s.pot_poly});
+    return out;
+  }
   // force(q) and pot(q) with one segment lookup (the softened-gravity inner loop).
   void force_pot(double q, double& f, double& phi) const {
     if (q >= zeta_) {
