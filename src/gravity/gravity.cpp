@@ -237,8 +237,8 @@ namespace gravity_simd_avx512 {
 namespace {
 
 struct SimdOps {
-  void (*newton)(const double*, const double*, const int*, int, Targets&);
-  void (*soft)(const SoftContext&, const int*, int, Targets&);
+  void (*newton)(const double*, const double*, const int*, int, Targets&, int, int);
+  void (*soft)(const SoftContext&, const int*, int, Targets&, int, int);
   void (*multipoles)(const double*, int, const int*, int, Targets&);
 };
 
@@ -547,7 +547,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
             ++i;
           }
         } else if (leaf) {
-          push_range(L.soft, nd.begin, nd.begin + nd.count);
+          L.soft_leaves.push_back(i);
           i = nd.next;
         } else {
           ++i;
@@ -557,8 +557,8 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
       // ---- apply the lists to the group's particles, kChunk at a time
       long long n_newton = 0, n_soft = 0;
       for (std::size_t r = 0; r < L.newton.size(); r += 2) n_newton += L.newton[r + 1] - L.newton[r];
-      for (std::size_t r = 0; r < L.soft.size(); r += 2) n_soft += L.soft[r + 1] - L.soft[r];
-      const int nr_newton = static_cast<int>(L.newton.size() / 2), nr_soft = static_cast<int>(L.soft.size() / 2);
+      for (int leaf : L.soft_leaves) n_soft += walk[leaf].count;
+      const int nr_newton = static_cast<int>(L.newton.size() / 2);
       const int n_mp = static_cast<int>(L.nodes.size());
       for (int b = grp.begin; b < grp.end; b += kChunk) {
         T.n = std::min(kChunk, grp.end - b);
@@ -573,10 +573,32 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
           T.ax[t] = T.ay[t] = T.az[t] = T.pot[t] = 0.0;
           T.sax[t] = T.say[t] = T.saz[t] = T.spot[t] = 0.0;
         }
-        // Fixed order for every particle: Newtonian particles, the far pairs of the
-        // possibly-softened particles, the softened pairs, nodes.
-        ops.newton(pos, mass, L.newton.data(), nr_newton, T);
-        ops.soft(sc, L.soft.data(), nr_soft, T);
+        // Fixed order for every particle: Newtonian particles, then per subblock of 8
+        // targets (fixed, whatever the vector width) the possibly-softened leaves that are
+        // Newtonian for the whole subblock, the far pairs of the others, the softened
+        // pairs; nodes.
+        ops.newton(pos, mass, L.newton.data(), nr_newton, T, 0, T.n);
+        for (int s0 = 0; s0 < T.n; s0 += 8) {
+          const int s1 = std::min(s0 + 8, T.n);
+          Vec3 smin(T.x[s0], T.y[s0], T.z[s0]), smax = smin;
+          double hmax = T.h[s0];
+          for (int t = s0 + 1; t < s1; ++t) {
+            smin = Vec3(std::min(smin.x, T.x[t]), std::min(smin.y, T.y[t]), std::min(smin.z, T.z[t]));
+            smax = Vec3(std::max(smax.x, T.x[t]), std::max(smax.y, T.y[t]), std::max(smax.z, T.z[t]));
+            hmax = std::max(hmax, T.h[t]);
+          }
+          const double srs = zeta_ * hmax;
+          L.sub_newton.clear();
+          L.sub_soft.clear();
+          for (int leaf : L.soft_leaves) {
+            const gravity_detail::WalkNode& nd = walk[leaf];
+            const double db2 = box_box_d2(smin, smax, nd.bmin, nd.bmax);
+            const double rs = std::max(srs, nd.rsoft);
+            push_range(db2 > 0 && db2 >= rs * rs ? L.sub_newton : L.sub_soft, nd.begin, nd.begin + nd.count);
+          }
+          ops.newton(pos, mass, L.sub_newton.data(), static_cast<int>(L.sub_newton.size() / 2), T, s0, s1);
+          ops.soft(sc, L.sub_soft.data(), static_cast<int>(L.sub_soft.size() / 2), T, s0, s1);
+        }
         for (int t = 0; t < T.n; ++t) {
           T.ax[t] += T.sax[t];
           T.ay[t] += T.say[t];

@@ -34,11 +34,14 @@ namespace gravity_detail {
 // once they have reached their working size.
 struct alignas(64) Lists {  // one per thread: own cache lines (no false sharing)
   std::vector<int> newton;  // [begin, end) particle ranges beyond every softening radius
-  std::vector<int> soft;    // [begin, end) particle ranges that may be softened
+  std::vector<int> soft_leaves;  // leaves that may hold softened pairs
   std::vector<int> nodes;   // nodes accepted as multipoles
+  // Per subblock of 8 targets: the soft leaves split into Newtonian and possibly softened
+  // particle ranges.
+  std::vector<int> sub_newton, sub_soft;
   void clear() {
     newton.clear();
-    soft.clear();
+    soft_leaves.clear();
     nodes.clear();
   }
 };

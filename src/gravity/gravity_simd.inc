@@ -200,11 +200,11 @@ inline void soft_flush(const SoftContext& c, Targets& T) {
 }
 
 template <class V>
-inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t) {
+inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t, int t1) {
   const V x0 = vload<V>(T.x + t), y0 = vload<V>(T.y + t), z0 = vload<V>(T.z + t);
   const V rs0 = vset<V>(c.zeta) * vload<V>(T.h + t);
   const V one = vset<V>(1.0), zero = vset<V>(0.0), vzeta = vset<V>(c.zeta);
-  const int lanes = T.n - t;  // real targets in this block (the rest is padding)
+  const int lanes = t1 - t;  // targets of this call in this block (the rest: padding or others)
   const double* __restrict pos = c.pos;
   const double* __restrict mass = c.mass;
   const double* __restrict eps = c.eps;
@@ -274,12 +274,13 @@ inline void multipole_block(const double* __restrict mom, int stride, const int*
   vadd_store(T.pot + t, pot);
 }
 
-// Cover the T.n targets with blocks: full blocks of the widest vector, then the narrowest
-// vector that holds the rest (the padding lanes, copies of the last target, are discarded).
-// A block costs about the same per source whatever its width, so fewer blocks win.
+// Cover targets [t, n) with blocks: full blocks of the widest vector, then the narrowest
+// vector that holds the rest (lanes past T.n are padding, copies of the last target, and
+// are discarded).  A block costs about the same per source whatever its width, so fewer
+// blocks win.  With t a multiple of 8 and n - t <= 8 every block lies inside [t, t + 8),
+// whatever the vector width (the subblocks of compute).
 template <class Block>
-inline void cover(int n, Block block) {
-  int t = 0;
+inline void cover(int t, int n, Block block) {
   while (t < n) {
 #if EMDEN_SIMD_MAX >= 8
     if (n - t > 4) {
@@ -300,15 +301,15 @@ inline void cover(int n, Block block) {
   }
 }
 
-void newton(const double* pos, const double* mass, const int* ranges, int nr, Targets& T) {
-  cover(T.n, [&](auto v, int t) { newton_block<decltype(v)>(pos, mass, ranges, nr, T, t); });
+void newton(const double* pos, const double* mass, const int* ranges, int nr, Targets& T, int t0, int t1) {
+  cover(t0, t1, [&](auto v, int t) { newton_block<decltype(v)>(pos, mass, ranges, nr, T, t); });
 }
 
-void soft(const SoftContext& c, const int* ranges, int nr, Targets& T) {
-  cover(T.n, [&](auto v, int t) { soft_block<decltype(v)>(c, ranges, nr, T, t); });
+void soft(const SoftContext& c, const int* ranges, int nr, Targets& T, int t0, int t1) {
+  cover(t0, t1, [&](auto v, int t) { soft_block<decltype(v)>(c, ranges, nr, T, t, t1); });
   soft_flush(c, T);
 }
 
 void multipoles(const double* mom, int stride, const int* idx, int nn, Targets& T) {
-  cover(T.n, [&](auto v, int t) { multipole_block<decltype(v)>(mom, stride, idx, nn, T, t); });
+  cover(0, T.n, [&](auto v, int t) { multipole_block<decltype(v)>(mom, stride, idx, nn, T, t); });
 }
