@@ -16,6 +16,11 @@ echo
 echo "== gravity: tree build and walk vs N (OMP_WAIT_POLICY=PASSIVE)"
 OMP_WAIT_POLICY=PASSIVE $B gravity ${BENCH_GRAVITY_N:-10000 100000 1000000}
 echo
+echo "== gravity: one force evaluation on a Plummer sphere (collapsed-core stand-in), 1 and 2 threads"
+for t in 1 2; do
+  OMP_NUM_THREADS=$t OMP_WAIT_POLICY=PASSIVE $B gravity-step --plummer ${BENCH_STEP_N:-100000}
+done
+echo
 echo "== gravity accuracy against direct summation"
 OMP_WAIT_POLICY=PASSIVE $B gravity-accuracy
 echo
@@ -28,3 +33,7 @@ for t in 1 2; do
   ${PYTHON:-/usr/bin/python3} -c "import json,sys; s=json.load(open('$d/t$t/summary.json')); print('updates/s %.4g  wall %.2f s  steps %d  phases %s' % (s['updates_per_second'], s['wall_s'], s['steps'], {k: round(v, 2) for k, v in s['phases'].items()}))" 2>/dev/null || echo "(no summary)"
 done
 rm -rf "$d"
+echo
+echo "== whole run scaling: Evrard collapse, µs per particle update vs N and threads (bench/results.json)"
+echo "   (BENCH_1E6=1 adds N = 10^6; BENCH_STEPS, BENCH_SCALING_N, BENCH_THREADS)"
+${PYTHON:-/usr/bin/python3} bench/scaling.py
