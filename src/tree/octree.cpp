@@ -22,6 +22,36 @@ std::uint64_t spread_bits(std::uint64_t v) {
   return v;
 }
 
+// Stable LSD radix sort of the indices 0..n-1 by key (11-bit digits, passes where every
+// key has the same digit skipped): O(N), and the same order as a stable comparison sort.
+void radix_order(const std::vector<std::uint64_t>& key, std::vector<std::size_t>& order) {
+  const std::size_t n = key.size();
+  constexpr int kDigit = 11, kBuckets = 1 << kDigit;
+  std::vector<std::uint64_t> k(key), k_tmp(n);
+  std::vector<std::size_t> idx(n), idx_tmp(n);
+  for (std::size_t i = 0; i < n; ++i) idx[i] = i;
+  std::vector<std::size_t> count(kBuckets);
+  for (int shift = 0; shift < 3 * kBits; shift += kDigit) {
+    std::fill(count.begin(), count.end(), 0);
+    for (std::size_t i = 0; i < n; ++i) ++count[(k[i] >> shift) & (kBuckets - 1)];
+    if (count[(k[0] >> shift) & (kBuckets - 1)] == n) continue;  // one digit for all: no-op
+    std::size_t sum = 0;
+    for (std::size_t& c : count) {
+      const std::size_t c0 = c;
+      c = sum;
+      sum += c0;
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t dst = count[(k[i] >> shift) & (kBuckets - 1)]++;
+      k_tmp[dst] = k[i];
+      idx_tmp[dst] = idx[i];
+    }
+    k.swap(k_tmp);
+    idx.swap(idx_tmp);
+  }
+  order.swap(idx);
+}
+
 int octant_at(std::uint64_t key, int level) { return static_cast<int>((key >> (3 * (kBits - 1 - level))) & 7); }
 
 }  // namespace
@@ -68,9 +98,8 @@ void Octree::build(Particles& p, const Box& box, double kernel_support,
     key[i] = spread_bits(ijk[0]) << 2 | spread_bits(ijk[1]) << 1 | spread_bits(ijk[2]);
   }
   // Stable order: equal keys keep their previous relative order (reproducible runs).
-  std::vector<std::size_t> order(n);
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return key[a] < key[b]; });
+  std::vector<std::size_t> order;
+  radix_order(key, order);
   bool sorted = true;
   for (std::size_t i = 0; i < n && sorted; ++i) sorted = order[i] == i;
   if (!sorted) {
