@@ -152,6 +152,7 @@ struct SoftContext {
   const double* mass;
   const double* eps;   // softening lengths
   const double* epsinv; // 1 / eps
+  const double* rsoft2; // (zeta eps)^2
   double zeta;         // kernel support in units of h
   const Kernel* kernel;
   const SoftKernel* sk;
@@ -474,9 +475,11 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
 
   eps_.resize(n);
   epsinv_.resize(n);
+  rsoft2_.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     eps_[i] = eps_of(p, i);
     epsinv_[i] = 1.0 / eps_[i];
+    rsoft2_[i] = (zeta_ * eps_[i]) * (zeta_ * eps_[i]);
   }
   compute_moments(p, tree);
 
@@ -501,7 +504,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
   const double* mass = p.mass.data();
   const double* eps = eps_.data();
   const SimdOps ops = simd_ops();
-  const SoftContext sc{pos, mass, eps, epsinv_.data(), zeta_, &kernel_,
+  const SoftContext sc{pos, mass, eps, epsinv_.data(), rsoft2_.data(), zeta_, &kernel_,
                        &soft_kernel_};
   long long n_node = 0, n_part = 0;
 

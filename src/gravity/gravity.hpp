@@ -144,6 +144,7 @@ class Gravity {
   std::vector<gravity_detail::WalkNode> walk_;
   std::vector<double> eps_;     // per particle softening length (the kernel's h)
   std::vector<double> epsinv_;  // 1 / eps_
+  std::vector<double> rsoft2_;  // (zeta eps_)^2
   gravity_detail::SoftKernel soft_kernel_;
   std::vector<gravity_detail::Group> groups_;  // target groups of the current call
 

@@ -103,31 +103,30 @@ inline void newton_block(const double* __restrict pos, const double* __restrict 
 
 // Possibly softened particle ranges.  The pairs beyond both softening radii,
 // r >= zeta max(eps_t, eps_j) with r > 0, are summed here as Newtonian; each other pair
-// (inside a softening radius, or the target itself) is handed to soft_pair_add (scalar,
-// kernel polynomials, compiled once for the base instruction set), which accumulates it
-// separately, so each target's far and softened sums both run in list order.
+// (inside a softening radius, or the target itself) is queued (soft_pair_push) for the
+// SIMD kernel evaluation and accumulated separately, so each target's far and softened
+// sums both run in list order.
+// Lane bits of a comparison mask (all ones / all zeros per lane).
 #if EMDEN_SIMD_MAX == 8
-inline unsigned inside_bits(vd8 r2, vd8 rs2) {
-  return _mm512_cmp_pd_mask((__m512d)r2, (__m512d)rs2, _CMP_LT_OQ) |
-         _mm512_cmp_pd_mask((__m512d)r2, _mm512_setzero_pd(), _CMP_LE_OQ);
+template <class M>
+inline unsigned mask_bits(M m, vd8*) {
+  return _mm512_cmpneq_epi64_mask((__m512i)m, _mm512_setzero_si512());
 }
 #endif
 #if EMDEN_SIMD_MAX >= 4
-inline unsigned inside_bits(vd4 r2, vd4 rs2) {
-  return static_cast<unsigned>(_mm256_movemask_pd(_mm256_or_pd(_mm256_cmp_pd((__m256d)r2, (__m256d)rs2, _CMP_LT_OQ),
-                                                               _mm256_cmp_pd((__m256d)r2, _mm256_setzero_pd(), _CMP_LE_OQ))));
+template <class M>
+inline unsigned mask_bits(M m, vd4*) {
+  return static_cast<unsigned>(_mm256_movemask_pd((__m256d)m));
 }
 #endif
+template <class M>
+inline unsigned mask_bits(M m, vd2*) {
 #if defined(__SSE2__)
-inline unsigned inside_bits(vd2 r2, vd2 rs2) {
-  return static_cast<unsigned>(
-      _mm_movemask_pd(_mm_or_pd(_mm_cmplt_pd((__m128d)r2, (__m128d)rs2), _mm_cmple_pd((__m128d)r2, _mm_setzero_pd()))));
-}
+  return static_cast<unsigned>(_mm_movemask_pd((__m128d)m));
 #else
-inline unsigned inside_bits(vd2 r2, vd2 rs2) {
-  return (!(r2[0] >= rs2[0] && r2[0] > 0) ? 1u : 0u) | (!(r2[1] >= rs2[1] && r2[1] > 0) ? 2u : 0u);
-}
+  return (m[0] ? 1u : 0u) | (m[1] ? 2u : 0u);
 #endif
+}
 
 // Kernel::force_pot(r / h) scaled to a pair's separation as in softened_pair's one():
 // fo = F(q) / (h^2 r), po = Phi(q) / h, Newtonian for r >= zeta h; same operations, lane
@@ -203,11 +202,13 @@ template <class V>
 inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t, int t1) {
   const V x0 = vload<V>(T.x + t), y0 = vload<V>(T.y + t), z0 = vload<V>(T.z + t);
   const V rs0 = vset<V>(c.zeta) * vload<V>(T.h + t);
-  const V one = vset<V>(1.0), zero = vset<V>(0.0), vzeta = vset<V>(c.zeta);
+  const V rs0sq = rs0 * rs0;
+  const V one = vset<V>(1.0), zero = vset<V>(0.0);
   const int lanes = t1 - t;  // targets of this call in this block (the rest: padding or others)
+  const unsigned all = (1u << (sizeof(V) / sizeof(double))) - 1;
   const double* __restrict pos = c.pos;
   const double* __restrict mass = c.mass;
-  const double* __restrict eps = c.eps;
+  const double* __restrict rsoft2 = c.rsoft2;
   V ax = zero, ay = zero, az = zero, pot = zero;
   for (int r = 0; r < nr; ++r) {
     const int end = ranges[2 * r + 1];
@@ -216,18 +217,18 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
       const V dy = vset<V>(pos[3 * j + 1]) - y0;
       const V dz = vset<V>(pos[3 * j + 2]) - z0;
       const V r2 = dx * dx + dy * dy + dz * dz;
-      const V rsj = vzeta * vset<V>(eps[j]);
-      const V rs = rs0 > rsj ? rs0 : rsj;
-      const V rs2 = rs * rs;
-      unsigned bits = inside_bits(r2, rs2);
+      const V rsj2 = vset<V>(rsoft2[j]);
+      const V rs2 = rs0sq > rsj2 ? rs0sq : rsj2;  // = max(rs0, zeta eps_j)^2
       const auto far = (r2 >= rs2) & (r2 > zero);
-      const V rinv = one / vsqrt(r2);
+      unsigned bits = ~mask_bits(far, static_cast<V*>(nullptr)) & all;
+      // Inside lanes get rinv = 0: they add (+-)0 here and go to the queue.
+      const V rinv = far ? one / vsqrt(r2) : zero;
       const V mr = vset<V>(mass[j]) * rinv;
       const V mr3 = mr * rinv * rinv;
-      ax += far ? mr3 * dx : zero;
-      ay += far ? mr3 * dy : zero;
-      az += far ? mr3 * dz : zero;
-      pot += far ? mr : zero;
+      ax += mr3 * dx;
+      ay += mr3 * dy;
+      az += mr3 * dz;
+      pot += mr;
       while (bits) {
         const int l = __builtin_ctz(bits);
         bits &= bits - 1;
