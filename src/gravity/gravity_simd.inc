@@ -262,12 +262,13 @@ inline void multipole_block(const double* __restrict mom, int stride, const int*
     const V qx = vset<V>(c[4]) * dx + vset<V>(c[5]) * dy + vset<V>(c[6]) * dz;
     const V qy = vset<V>(c[5]) * dx + vset<V>(c[7]) * dy + vset<V>(c[8]) * dz;
     const V qz = vset<V>(c[6]) * dx + vset<V>(c[8]) * dy + vset<V>(c[9]) * dz;
-    const V rqr = dx * qx + dy * qy + dz * qz;
-    const V radial = m * rinv * rinv2 + five_half * rqr * rinv5 * rinv2;
+    const V u = (dx * qx + dy * qy + dz * qz) * rinv5;  // d.Q.d / r^5
+    const V mr = m * rinv;
+    const V radial = (mr + five_half * u) * rinv2;
     ax += radial * dx - qx * rinv5;
     ay += radial * dy - qy * rinv5;
     az += radial * dz - qz * rinv5;
-    pot += m * rinv + half * rqr * rinv5;
+    pot += mr + half * u;
   }
   vadd_store(T.ax + t, ax);
   vadd_store(T.ay + t, ay);
