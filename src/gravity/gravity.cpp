@@ -29,13 +29,18 @@
 //     the softening range, is summed particle by particle with the Newtonian formula.
 //
 // Cost: the lists are applied with one SIMD lane per target (SSE2 / AVX2 / AVX-512 copies
-// chosen at run time, gravity_simd.inc); the scalar kernel polynomials only run for the
-// pairs inside a softening radius.
+// chosen at run time, gravity_simd.inc).  The possibly-softened leaves of a group are split
+// again per subblock of 8 targets (fixed, whatever the vector width): leaves Newtonian for
+// the whole subblock go to the plain Newtonian loop, the others to the softened loop, which
+// sums the far pairs in its lanes and queues the pairs inside a softening radius; the queue
+// is evaluated with SIMD over pairs (vector copies of Kernel::force_pot, the same IEEE
+// operations as the scalar softened_pair) and accumulated in queue order.
 //
 // Reproducibility: each particle's sum is accumulated by one thread, lane by lane, in the
-// fixed order of its group's lists (Newtonian particles; far, then softened, pairs of the
-// possibly softened particles; multipoles), with the same IEEE operations in every SIMD
-// copy, so results are bitwise identical for any thread count, schedule and vector width.
+// fixed order of its group's lists (Newtonian particles; per subblock, its Newtonian leaves,
+// then the far and, separately, the softened pairs of its possibly softened leaves;
+// multipoles), with the same IEEE operations in every SIMD copy, so results are bitwise
+// identical for any thread count, schedule and vector width.
 #include "gravity/gravity.hpp"
 
 #include <omp.h>
