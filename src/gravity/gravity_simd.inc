@@ -134,12 +134,17 @@ inline unsigned mask_bits(M m, vd2*) {
 template <class V>
 inline void soft_one(const SoftKernel& K, V r, V rinv, V h, V hinv, V& fo, V& po) {
   using VI = decltype(r < r);
+  V* const tag = nullptr;
   const V one = vset<V>(1.0), zero = vset<V>(0.0);
   const V q = r * hinv;
+  const VI far = r >= vset<V>(K.zeta) * h;
+  const VI qfar = q >= vset<V>(K.zeta);
   VI sel = VI{};
   for (int k = 1; k < K.nseg; ++k) sel = q >= vset<V>(K.hi[k - 1]) ? VI{} + k : sel;
   V f = zero, ph = zero;
   for (int k = 0; k < K.nseg; ++k) {
+    const VI in = sel == k;
+    if (!mask_bits(in & ~far & ~qfar, tag)) continue;  // no lane needs this segment
     V fk = zero, pk = zero;
     for (int d = K.fdeg[k]; d >= 0; --d) fk = fk * q + vset<V>(K.fc[k][d]);
     for (int d = K.pdeg[k]; d >= 0; --d) pk = pk * q + vset<V>(K.pc[k][d]);
@@ -149,16 +154,15 @@ inline void soft_one(const SoftKernel& K, V r, V rinv, V h, V hinv, V& fo, V& po
       fk = mc * qi * qi + fk;
       pk = mc * qi + pk;
     }
-    const VI in = sel == k;
     f = in ? fk : f;
     ph = in ? pk : ph;
   }
-  const VI qfar = q >= vset<V>(K.zeta);
-  f = qfar ? one / (q * q) : f;
-  ph = qfar ? one / q : ph;
+  if (mask_bits(qfar & ~far, tag)) {  // rounding put q at zeta although r < zeta h
+    f = qfar ? one / (q * q) : f;
+    ph = qfar ? one / q : ph;
+  }
   f = f * (hinv * hinv * rinv);
   ph = ph * hinv;
-  const VI far = r >= vset<V>(K.zeta) * h;
   fo = far ? rinv * rinv * rinv : f;
   po = far ? rinv : ph;
 }
