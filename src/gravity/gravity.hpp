@@ -34,11 +34,14 @@ namespace gravity_detail {
 // once they have reached their working size.
 struct alignas(64) Lists {  // one per thread: own cache lines (no false sharing)
   std::vector<int> newton;  // [begin, end) particle ranges beyond every softening radius
-  std::vector<int> soft;    // [begin, end) particle ranges that may be softened
+  std::vector<int> soft_leaves;  // leaves that may hold softened pairs
   std::vector<int> nodes;   // nodes accepted as multipoles
+  // Per subblock of 8 targets: the soft leaves split into Newtonian and possibly softened
+  // particle ranges.
+  std::vector<int> sub_newton, sub_soft;
   void clear() {
     newton.clear();
-    soft.clear();
+    soft_leaves.clear();
     nodes.clear();
   }
 };
@@ -59,6 +62,16 @@ struct WalkNode {
   int next, begin, count;   // as TreeNode
   int flags;                // kLeaf | kMassless
   static constexpr int kLeaf = 1, kMassless = 2;
+};
+// The kernel's softened force and potential as plain coefficient arrays (from
+// Kernel::gravity_segments), for the SIMD copies of Kernel::force_pot.
+struct SoftKernel {
+  static constexpr int kMaxSeg = 4;
+  int nseg = 0;
+  double zeta = 2;
+  double hi[kMaxSeg], mass_const[kMaxSeg];
+  int fdeg[kMaxSeg], pdeg[kMaxSeg];
+  double fc[kMaxSeg][Poly::kMaxDegree + 1], pc[kMaxSeg][Poly::kMaxDegree + 1];
 };
 // Instruction set of the tree's inner loops: 0 SSE2, 1 AVX2, 2 AVX-512.  All give bitwise
 // identical results; the default is the best the CPU supports.  For tests and benchmarks.
@@ -129,7 +142,10 @@ class Gravity {
   NodeSize node_size_ = NodeSize::ComCorner;
   std::vector<NodeMoments> moments_;
   std::vector<gravity_detail::WalkNode> walk_;
-  std::vector<double> eps_;  // per particle softening length (the kernel's h)
+  std::vector<double> eps_;     // per particle softening length (the kernel's h)
+  std::vector<double> epsinv_;  // 1 / eps_
+  std::vector<double> rsoft2_;  // (zeta eps_)^2
+  gravity_detail::SoftKernel soft_kernel_;
   std::vector<gravity_detail::Group> groups_;  // target groups of the current call
 
   std::vector<gravity_detail::Lists> lists_;  // one per thread, reused between calls

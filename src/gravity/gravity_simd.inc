@@ -2,7 +2,8 @@
 // inside its own namespace and (for AVX2 / AVX-512) a `#pragma GCC target` region.  No
 // headers are included here: everything the loops use is compiled for the region's target.
 //
-// Requires from the includer: struct Targets, struct SoftContext, soft_pair_add, and
+// Requires from the includer: structs Targets, SoftPairs, SoftContext, SoftKernel,
+// soft_pair_push, soft_pairs_accumulate, and
 // EMDEN_SIMD_MAX = the widest vector in doubles (2, 4 or 8) that the region may use.
 //
 // Each target is one SIMD lane and accumulates over the sources in list order with the same
@@ -44,9 +45,32 @@ inline void vadd_store(double* p, V v) {
   a += v;
   __builtin_memcpy(p, &a, sizeof a);
 }
+// Broadcast (not V{} + a: that costs a scalar add per call, 0 + a being inexact for a = -0).
+template <class V>
+struct VSet;
+template <>
+struct VSet<vd2> {
+#if defined(__SSE2__)
+  static vd2 get(double a) { return (vd2)_mm_set1_pd(a); }
+#else
+  static vd2 get(double a) { return vd2{a, a}; }
+#endif
+};
+#if EMDEN_SIMD_MAX >= 4
+template <>
+struct VSet<vd4> {
+  static vd4 get(double a) { return (vd4)_mm256_set1_pd(a); }
+};
+#endif
+#if EMDEN_SIMD_MAX >= 8
+template <>
+struct VSet<vd8> {
+  static vd8 get(double a) { return (vd8)_mm512_set1_pd(a); }
+};
+#endif
 template <class V>
 inline V vset(double a) {
-  return V{} + a;
+  return VSet<V>::get(a);
 }
 
 // Newtonian particle ranges [r[2k], r[2k+1]): a += m d / r^3, pot += m / r (d = x_j - x_t).
@@ -79,41 +103,116 @@ inline void newton_block(const double* __restrict pos, const double* __restrict 
 
 // Possibly softened particle ranges.  The pairs beyond both softening radii,
 // r >= zeta max(eps_t, eps_j) with r > 0, are summed here as Newtonian; each other pair
-// (inside a softening radius, or the target itself) is handed to soft_pair_add (scalar,
-// kernel polynomials, compiled once for the base instruction set), which accumulates it
-// separately, so each target's far and softened sums both run in list order.
+// (inside a softening radius, or the target itself) is queued (soft_pair_push) for the
+// SIMD kernel evaluation and accumulated separately, so each target's far and softened
+// sums both run in list order.
+// Lane bits of a comparison mask (all ones / all zeros per lane).
 #if EMDEN_SIMD_MAX == 8
-inline unsigned inside_bits(vd8 r2, vd8 rs2) {
-  return _mm512_cmp_pd_mask((__m512d)r2, (__m512d)rs2, _CMP_LT_OQ) |
-         _mm512_cmp_pd_mask((__m512d)r2, _mm512_setzero_pd(), _CMP_LE_OQ);
+template <class M>
+inline unsigned mask_bits(M m, vd8*) {
+  return _mm512_cmpneq_epi64_mask((__m512i)m, _mm512_setzero_si512());
 }
 #endif
 #if EMDEN_SIMD_MAX >= 4
-inline unsigned inside_bits(vd4 r2, vd4 rs2) {
-  return static_cast<unsigned>(_mm256_movemask_pd(_mm256_or_pd(_mm256_cmp_pd((__m256d)r2, (__m256d)rs2, _CMP_LT_OQ),
-                                                               _mm256_cmp_pd((__m256d)r2, _mm256_setzero_pd(), _CMP_LE_OQ))));
+template <class M>
+inline unsigned mask_bits(M m, vd4*) {
+  return static_cast<unsigned>(_mm256_movemask_pd((__m256d)m));
 }
 #endif
+template <class M>
+inline unsigned mask_bits(M m, vd2*) {
 #if defined(__SSE2__)
-inline unsigned inside_bits(vd2 r2, vd2 rs2) {
-  return static_cast<unsigned>(
-      _mm_movemask_pd(_mm_or_pd(_mm_cmplt_pd((__m128d)r2, (__m128d)rs2), _mm_cmple_pd((__m128d)r2, _mm_setzero_pd()))));
-}
+  return static_cast<unsigned>(_mm_movemask_pd((__m128d)m));
 #else
-inline unsigned inside_bits(vd2 r2, vd2 rs2) {
-  return (!(r2[0] >= rs2[0] && r2[0] > 0) ? 1u : 0u) | (!(r2[1] >= rs2[1] && r2[1] > 0) ? 2u : 0u);
-}
+  return (m[0] ? 1u : 0u) | (m[1] ? 2u : 0u);
 #endif
+}
+
+// Kernel::force_pot(r / h) scaled to a pair's separation as in softened_pair's one():
+// fo = F(q) / (h^2 r), po = Phi(q) / h, Newtonian for r >= zeta h; same operations, lane
+// by lane, as the scalar code (segments evaluated for every lane, then selected).
+template <class V>
+inline void soft_one(const SoftKernel& K, V r, V rinv, V h, V hinv, V& fo, V& po) {
+  using VI = decltype(r < r);
+  V* const tag = nullptr;
+  const V one = vset<V>(1.0), zero = vset<V>(0.0);
+  const V q = r * hinv;
+  const VI far = r >= vset<V>(K.zeta) * h;
+  const VI qfar = q >= vset<V>(K.zeta);
+  VI sel = VI{};
+  for (int k = 1; k < K.nseg; ++k) sel = q >= vset<V>(K.hi[k - 1]) ? VI{} + k : sel;
+  V f = zero, ph = zero;
+  for (int k = 0; k < K.nseg; ++k) {
+    const VI in = sel == k;
+    if (!mask_bits(in & ~far & ~qfar, tag)) continue;  // no lane needs this segment
+    V fk = zero, pk = zero;
+    for (int d = K.fdeg[k]; d >= 0; --d) fk = fk * q + vset<V>(K.fc[k][d]);
+    for (int d = K.pdeg[k]; d >= 0; --d) pk = pk * q + vset<V>(K.pc[k][d]);
+    if (K.mass_const[k] != 0.0) {
+      const V qi = one / q;
+      const V mc = vset<V>(K.mass_const[k]);
+      fk = mc * qi * qi + fk;
+      pk = mc * qi + pk;
+    }
+    f = in ? fk : f;
+    ph = in ? pk : ph;
+  }
+  if (mask_bits(qfar & ~far, tag)) {  // rounding put q at zeta although r < zeta h
+    f = qfar ? one / (q * q) : f;
+    ph = qfar ? one / q : ph;
+  }
+  f = f * (hinv * hinv * rinv);
+  ph = ph * hinv;
+  fo = far ? rinv * rinv * rinv : f;
+  po = far ? rinv : ph;
+}
+
+// Pair force factor and potential of queued pairs k .. k+W-1 (softened_pair's arithmetic;
+// coincident pairs are redone by soft_pairs_accumulate).
+template <class V>
+inline void soft_eval_block(const SoftKernel& K, SoftPairs& S, int k) {
+  const V r2 = vload<V>(S.r2 + k), hi = vload<V>(S.hi + k), hj = vload<V>(S.hj + k);
+  const V r = vsqrt(r2);
+  const V rinv = vset<V>(1.0) / r;
+  V fi, pi, fj, pj;
+  soft_one(K, r, rinv, hi, vload<V>(S.hinvi + k), fi, pi);
+  soft_one(K, r, rinv, hj, vload<V>(S.hinvj + k), fj, pj);
+  const auto same = hj == hi;
+  const V half = vset<V>(0.5);
+  const V f = same ? fi : half * (fi + fj);
+  const V ph = same ? pi : half * (pi + pj);
+  __builtin_memcpy(S.f + k, &f, sizeof f);
+  __builtin_memcpy(S.ph + k, &ph, sizeof ph);
+}
+
+// Evaluates the queued softened pairs with the widest vector and accumulates them.
+inline void soft_flush(const SoftContext& c, Targets& T) {
+  SoftPairs& S = T.sp;
+  if (S.n == 0) return;
+  for (int k = S.n; k < S.n + 8; ++k) {  // harmless padding
+    S.r2[k] = S.hi[k] = S.hinvi[k] = S.hj[k] = S.hinvj[k] = 1.0;
+  }
+#if EMDEN_SIMD_MAX >= 8
+  for (int k = 0; k < S.n; k += 8) soft_eval_block<vd8>(*c.sk, S, k);
+#elif EMDEN_SIMD_MAX >= 4
+  for (int k = 0; k < S.n; k += 4) soft_eval_block<vd4>(*c.sk, S, k);
+#else
+  for (int k = 0; k < S.n; k += 2) soft_eval_block<vd2>(*c.sk, S, k);
+#endif
+  soft_pairs_accumulate(c, T);
+}
 
 template <class V>
-inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t) {
+inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t, int t1) {
   const V x0 = vload<V>(T.x + t), y0 = vload<V>(T.y + t), z0 = vload<V>(T.z + t);
   const V rs0 = vset<V>(c.zeta) * vload<V>(T.h + t);
-  const V one = vset<V>(1.0), zero = vset<V>(0.0), vzeta = vset<V>(c.zeta);
-  const int lanes = T.n - t;  // real targets in this block (the rest is padding)
+  const V rs0sq = rs0 * rs0;
+  const V one = vset<V>(1.0), zero = vset<V>(0.0);
+  const int lanes = t1 - t;  // targets of this call in this block (the rest: padding or others)
+  const unsigned all = (1u << (sizeof(V) / sizeof(double))) - 1;
   const double* __restrict pos = c.pos;
   const double* __restrict mass = c.mass;
-  const double* __restrict eps = c.eps;
+  const double* __restrict rsoft2 = c.rsoft2;
   V ax = zero, ay = zero, az = zero, pot = zero;
   for (int r = 0; r < nr; ++r) {
     const int end = ranges[2 * r + 1];
@@ -122,22 +221,25 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
       const V dy = vset<V>(pos[3 * j + 1]) - y0;
       const V dz = vset<V>(pos[3 * j + 2]) - z0;
       const V r2 = dx * dx + dy * dy + dz * dz;
-      const V rsj = vzeta * vset<V>(eps[j]);
-      const V rs = rs0 > rsj ? rs0 : rsj;
-      const V rs2 = rs * rs;
-      unsigned bits = inside_bits(r2, rs2);
+      const V rsj2 = vset<V>(rsoft2[j]);
+      const V rs2 = rs0sq > rsj2 ? rs0sq : rsj2;  // = max(rs0, zeta eps_j)^2
       const auto far = (r2 >= rs2) & (r2 > zero);
-      const V rinv = one / vsqrt(r2);
+      unsigned bits = ~mask_bits(far, static_cast<V*>(nullptr)) & all;
+      // Inside lanes get rinv = 0: they add (+-)0 here and go to the queue.
+      const V rinv = far ? one / vsqrt(r2) : zero;
       const V mr = vset<V>(mass[j]) * rinv;
       const V mr3 = mr * rinv * rinv;
-      ax += far ? mr3 * dx : zero;
-      ay += far ? mr3 * dy : zero;
-      az += far ? mr3 * dz : zero;
-      pot += far ? mr : zero;
+      ax += mr3 * dx;
+      ay += mr3 * dy;
+      az += mr3 * dz;
+      pot += mr;
       while (bits) {
         const int l = __builtin_ctz(bits);
         bits &= bits - 1;
-        if (l < lanes) soft_pair_add(c, T, t + l, j);
+        if (l < lanes) {
+          soft_pair_push(c, T, t + l, j);
+          if (T.sp.n == SoftPairs::kCap) soft_flush(c, T);
+        }
       }
     }
   }
@@ -164,12 +266,13 @@ inline void multipole_block(const double* __restrict mom, int stride, const int*
     const V qx = vset<V>(c[4]) * dx + vset<V>(c[5]) * dy + vset<V>(c[6]) * dz;
     const V qy = vset<V>(c[5]) * dx + vset<V>(c[7]) * dy + vset<V>(c[8]) * dz;
     const V qz = vset<V>(c[6]) * dx + vset<V>(c[8]) * dy + vset<V>(c[9]) * dz;
-    const V rqr = dx * qx + dy * qy + dz * qz;
-    const V radial = m * rinv * rinv2 + five_half * rqr * rinv5 * rinv2;
+    const V u = (dx * qx + dy * qy + dz * qz) * rinv5;  // d.Q.d / r^5
+    const V mr = m * rinv;
+    const V radial = (mr + five_half * u) * rinv2;
     ax += radial * dx - qx * rinv5;
     ay += radial * dy - qy * rinv5;
     az += radial * dz - qz * rinv5;
-    pot += m * rinv + half * rqr * rinv5;
+    pot += mr + half * u;
   }
   vadd_store(T.ax + t, ax);
   vadd_store(T.ay + t, ay);
@@ -177,12 +280,13 @@ inline void multipole_block(const double* __restrict mom, int stride, const int*
   vadd_store(T.pot + t, pot);
 }
 
-// Cover the T.n targets with blocks: full blocks of the widest vector, then the narrowest
-// vector that holds the rest (the padding lanes, copies of the last target, are discarded).
-// A block costs about the same per source whatever its width, so fewer blocks win.
+// Cover targets [t, n) with blocks: full blocks of the widest vector, then the narrowest
+// vector that holds the rest (lanes past T.n are padding, copies of the last target, and
+// are discarded).  A block costs about the same per source whatever its width, so fewer
+// blocks win.  With t a multiple of 8 and n - t <= 8 every block lies inside [t, t + 8),
+// whatever the vector width (the subblocks of compute).
 template <class Block>
-inline void cover(int n, Block block) {
-  int t = 0;
+inline void cover(int t, int n, Block block) {
   while (t < n) {
 #if EMDEN_SIMD_MAX >= 8
     if (n - t > 4) {
@@ -203,14 +307,15 @@ inline void cover(int n, Block block) {
   }
 }
 
-void newton(const double* pos, const double* mass, const int* ranges, int nr, Targets& T) {
-  cover(T.n, [&](auto v, int t) { newton_block<decltype(v)>(pos, mass, ranges, nr, T, t); });
+void newton(const double* pos, const double* mass, const int* ranges, int nr, Targets& T, int t0, int t1) {
+  cover(t0, t1, [&](auto v, int t) { newton_block<decltype(v)>(pos, mass, ranges, nr, T, t); });
 }
 
-void soft(const SoftContext& c, const int* ranges, int nr, Targets& T) {
-  cover(T.n, [&](auto v, int t) { soft_block<decltype(v)>(c, ranges, nr, T, t); });
+void soft(const SoftContext& c, const int* ranges, int nr, Targets& T, int t0, int t1) {
+  cover(t0, t1, [&](auto v, int t) { soft_block<decltype(v)>(c, ranges, nr, T, t, t1); });
+  soft_flush(c, T);
 }
 
 void multipoles(const double* mom, int stride, const int* idx, int nn, Targets& T) {
-  cover(T.n, [&](auto v, int t) { multipole_block<decltype(v)>(mom, stride, idx, nn, T, t); });
+  cover(0, T.n, [&](auto v, int t) { multipole_block<decltype(v)>(mom, stride, idx, nn, T, t); });
 }
