@@ -59,6 +59,38 @@ run 0 riemann "$PY" "$A/riemann.py"
 within riemann sod_p_star 0.30312 0.30314
 within riemann sod_u_star 0.92744 0.92746
 
+# ---- the exact solvers against published numbers (not against themselves): Toro (2009,
+# table 4.2, test 1) for Sod, and the Sedov-Taylor post-shock state (gamma + 1)/(gamma - 1)
+# rho0 and v = 2/(gamma + 1) dR/dt at the shock (Rankine-Hugoniot, strong shock)
+cat >"$T/literature.py" <<'PY'
+import sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from riemann import exact_riemann
+from sedov import SedovSolution
+t = 0.2
+# rarefaction tail at -0.014, contact at u* t = 0.185, shock at S t (S = 1.75216)
+xs = np.array([-0.5, 0.0, 0.15, 0.3, 0.4])
+rho, u, p, _ = exact_riemann(xs, t, 1.0, 0.0, 1.0, 0.125, 0.0, 0.1, 1.4)
+want_rho = [1.0, 0.42632, 0.42632, 0.26557, 0.125]
+want_u = [0.0, 0.92745, 0.92745, 0.92745, 0.0]
+want_p = [1.0, 0.30313, 0.30313, 0.30313, 0.1]
+ok = np.allclose(rho, want_rho, atol=2e-5) and np.allclose(u, want_u, atol=2e-5) and np.allclose(p, want_p, atol=2e-5)
+# shock between 0.3504 and 0.3505 (S t = 0.350432)
+r2 = exact_riemann(np.array([0.3503, 0.3506]), t, 1.0, 0.0, 1.0, 0.125, 0.0, 0.1, 1.4)[0]
+ok = ok and abs(r2[0] - 0.26557) < 2e-5 and abs(r2[1] - 0.125) < 1e-12
+s = SedovSolution(5.0 / 3.0)
+R = s.shock_radius(0.1)
+rho_s, v_s, _ = s.profile(np.array([R * (1 - 1e-9)]), 0.1)
+dRdt = 0.4 * R / 0.1
+ok = ok and abs(R - 1.15167 * 0.1 ** 0.4) < 1e-5 and abs(rho_s[0] / 4.0 - 1) < 1e-4 \
+    and abs(v_s[0] / (0.75 * dRdt) - 1) < 1e-4
+print("literature_check =", 1 if ok else 0)
+print("sod:", rho, u, p, "sedov R, rho, v:", R, rho_s[0], v_s[0], 0.75 * dRdt)
+sys.exit(0 if ok else 1)
+PY
+run 0 literature "$PY" "$T/literature.py" "$A"
+
 # ---- all synthetic inputs in one process
 if ! "$PY" "$A/synth.py" all "$T" >"$T/synth.log" 2>&1; then
   fail "synth.py all"; cat "$T/synth.log"; exit 1
