@@ -159,6 +159,24 @@ static void check_conservation(bool periodic, const std::string& sw, bool conduc
   Octree tree;
   tree.build(p, box, s.kernel.support());
   hydro.density(p, tree, 0.0);
+  // A second density call after the velocities changed gives d(div v)/dt; then the switch
+  // sets alpha (Cullen-Dehnen directly, Morris-Monaghan through one step of d alpha/dt, as
+  // Simulation::step integrates it), so the forces see the switch's per-particle alpha.
+  const double dt = 0.01;
+  for (std::size_t i = 0; i < p.size(); ++i) p.vel[i] *= 1.0 + 0.5 * U(rng);
+  hydro.density(p, tree, dt);
+  hydro.update_viscosity_switch(p, dt);
+  if (s.hs.viscosity_switch == ViscositySwitch::MorrisMonaghan)
+    for (std::size_t i = 0; i < p.size(); ++i)
+      p.alpha[i] = std::min(std::max(p.alpha[i] + dt * p.dalpha_dt[i], s.hs.alpha_min), s.hs.alpha_max);
+  double amin = 1e300, amax = -1e300;
+  for (double a : p.alpha) amin = std::min(amin, a), amax = std::max(amax, a);
+  if (s.hs.viscosity_switch == ViscositySwitch::None) {
+    EXPECT_EQ(amin, s.hs.alpha);
+    EXPECT_EQ(amax, s.hs.alpha);
+  } else {
+    EXPECT_GT(amax - amin, 0.1) << "the switch left alpha uniform";
+  }
   hydro.forces(p, tree);
   double dE = 0, scale = 0;
   Vec3 P, L;
@@ -177,6 +195,8 @@ static void check_conservation(bool periodic, const std::string& sw, bool conduc
 }
 
 TEST(Hydro, ConservesEnergyAndMomentumExactlyPeriodic) { check_conservation(true, "cd", true, false); }
+TEST(Hydro, ConservesWithCullenDehnenAndBalsaraPeriodic) { check_conservation(true, "cd", true, true); }
+TEST(Hydro, ConservesWithMorrisMonaghanNoConductivityOpen) { check_conservation(false, "mm", false, false); }
 TEST(Hydro, ConservesEnergyAndMomentumExactlyOpen) { check_conservation(false, "cd", true, false); }
 TEST(Hydro, ConservesWithMorrisMonaghanAndBalsara) { check_conservation(false, "mm", true, true); }
 TEST(Hydro, ConservesWithFixedViscosityNoConductivity) { check_conservation(true, "none", false, false); }
