@@ -131,6 +131,8 @@ TEST(EosEnergy, BarotropicPolytropicIsothermalConserveTotalEnergy) {
       dtherm = std::max(dtherm, std::abs(e.therm - e0.therm));
     }
     SCOPED_TRACE(eos);
+    std::printf("  %-10s max |E_tot - E_tot(0)| / |E_pot| = %.2e, max |dE_therm| / |E_pot| = %.2e\n", eos,
+                worst / std::abs(e0.pot), dtherm / std::abs(e0.pot));
     // Leapfrog at C = 0.2 over 40 steps: second order, a few 1e-4 of |E_pot|.
     EXPECT_LT(worst, 2e-3 * std::abs(e0.pot));
     EXPECT_GT(dtherm, 20 * worst) << "E_therm does not follow the pdV work";
@@ -300,9 +302,11 @@ TEST(GravityReference, AdaptiveSofteningConservesEnergyWithZeta) {
     solve_h(qm);
     const double dEpot_dt = (own_potential_energy(qp, K, 0.0) - own_potential_energy(qm, K, 0.0)) / (2 * ds);
     SCOPED_TRACE(kname);
+    std::printf("  %-12s zeta power / gravity power %.2e, |dE/dt| / zeta power %.2e\n", kname.c_str(),
+                power_zeta / power_grav, std::abs(dEdt_code + dEpot_dt) / power_zeta);
     // The zeta power is a visible part of the gravitational power, so leaving it out shows.
     EXPECT_GT(power_zeta, 1e-3 * power_grav);
-    EXPECT_LT(std::abs(dEdt_code + dEpot_dt), 2e-3 * power_zeta);
+    EXPECT_LT(std::abs(dEdt_code + dEpot_dt), 1e-4 * power_zeta);  // measured 3e-7 (FD error)
   }
 }
 
@@ -330,6 +334,7 @@ TEST(GravityReference, RelativeCriterionInsideARun) {
   std::vector<double> err(p.size());
   for (std::size_t i = 0; i < p.size(); ++i) err[i] = norm(p.acc_grav[i] - acc[i]) / norm(acc[i]);
   std::sort(err.begin(), err.end());
+  std::printf("  relative criterion: median %.2e max %.2e\n", err[err.size() / 2], err.back());
   // Each accepted node errs by at most about tol |a_old|; errors of different nodes partly
   // cancel: the median must be below tol, the worst below 10 tol.
   EXPECT_LT(err[err.size() / 2], 0.002);
@@ -410,6 +415,10 @@ TubeResult run_tube(const std::string& sw, bool balsara, double decay) {
   }
   std::sort(ratios.begin(), ratios.end());
   r.decay_samples = static_cast<int>(ratios.size());
+  if (!ratios.empty())
+    std::printf("  %s%s: alpha at the shock %.3f, ahead %.4f, decay rate / (l c/h) %.3f (%zu particles)\n",
+                sw.c_str(), balsara ? "+balsara" : "", r.alpha_front_max, r.alpha_ahead_max,
+                ratios[ratios.size() / 2], ratios.size());
   if (!ratios.empty()) r.decay_ratio = ratios[ratios.size() / 2];
   return r;
 }
