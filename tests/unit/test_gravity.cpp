@@ -231,46 +231,43 @@ TEST(Gravity, CoincidentParticlesHaveNoForceAndFinitePotential) {
 
 // ---------------------------------------------------------------- tree against direct
 
-// Bounds: the errors measured on these sets (N = 5000, adaptive softening
-// h = 1.2 (m/rho)^(1/3)) times ~2.  Monopole-only nodes exceed the theta = 0.5 bounds
-// 4-8x (median) and a COM misplaced to the bounding-box centre also fails them.
+// Bounds from the order of the multipole expansion, not from measured figures: with nodes
+// expanded to the quadrupole about their centre of mass, the first neglected term is the
+// octupole, so the relative force error falls at least as theta^3 (measured medians: order
+// 3.1-4.4).  Halving theta must divide the median error by at least 2^2.5 = 5.7: a
+// monopole-only tree is of order 2 (ratio 4) and a centre of mass misplaced to the box
+// centre leaves a dipole, order 1 (ratio 2); both fail.  Also: the error grows and the
+// cost falls with theta, and at the default theta = 0.5 the 99th percentile is below 1%.
 TEST(Gravity, TreeMatchesDirectSummation) {
-  struct Set {
-    const char* name;
-    Particles p;
-    double bounds[4][3];  // per theta: median, p99, max
-  };
-  std::vector<Set> sets;
-  sets.push_back({"uniform cube", uniform_cube(5000, 11),
-                  {{7e-6, 4e-5, 2e-4}, {5e-5, 3.5e-4, 2.5e-3}, {2e-4, 1.2e-3, 7.5e-3}, {5e-4, 4e-3, 2.5e-2}}});
-  sets.push_back({"uniform sphere", uniform_sphere(5000, 12),
-                  {{1e-5, 7e-5, 2.5e-4}, {6e-5, 5e-4, 4e-3}, {1.8e-4, 1.5e-3, 1.2e-2}, {5.5e-4, 4e-3, 4e-2}}});
-  sets.push_back({"plummer clumps", plummer(5000, 6, 0.08, 0.8, 13),
-                  {{2.5e-6, 1.2e-5, 6e-5}, {9e-6, 7e-5, 5e-4}, {1.8e-5, 2.2e-4, 2.5e-3}, {4e-5, 3e-4, 2.5e-3}}});
-  const double thetas[4] = {0.3, 0.5, 0.7, 1.0};
-  for (Set& set : sets) {
+  std::vector<std::pair<const char*, Particles>> sets;
+  sets.push_back({"uniform cube", uniform_cube(5000, 11)});
+  sets.push_back({"uniform sphere", uniform_sphere(5000, 12)});
+  sets.push_back({"plummer clumps", plummer(5000, 6, 0.08, 0.8, 13)});
+  const double thetas[6] = {0.2, 0.25, 0.4, 0.5, 0.7, 1.0};
+  for (auto& [name, p] : sets) {
     Octree tree;
-    tree.build(set.p, Box{}, 2.0);
-    Particles ref = set.p;
+    tree.build(p, Box{}, 2.0);
+    Particles ref = p;
     Gravity(Kernel("cubic"), GravitySettings{}).compute_direct(ref);
-    double last_median = 0, last_ipp = 1e300;
-    for (int k = 0; k < 4; ++k) {
+    ErrorStats e[6];
+    for (int k = 0; k < 6; ++k) {
       GravitySettings s;
       s.theta = thetas[k];
-      const ErrorStats e = tree_vs_direct(set.p, tree, ref, s);
-      std::printf("  %-15s theta %.1f: median %.2e  p99 %.2e  max %.2e  interactions/particle %.0f\n", set.name,
-                  thetas[k], e.median, e.p99, e.max, e.ipp);
-      EXPECT_LT(e.median, set.bounds[k][0]) << set.name << " theta " << thetas[k];
-      EXPECT_LT(e.p99, set.bounds[k][1]) << set.name << " theta " << thetas[k];
-      EXPECT_LT(e.max, set.bounds[k][2]) << set.name << " theta " << thetas[k];
-      if (thetas[k] == 0.5) {
-        EXPECT_LT(e.p99, 1e-2);
+      e[k] = tree_vs_direct(p, tree, ref, s);
+      std::printf("  %-15s theta %.2f: median %.2e  p99 %.2e  max %.2e  interactions/particle %.0f\n", name,
+                  thetas[k], e[k].median, e[k].p99, e[k].max, e[k].ipp);
+      if (k > 0) {
+        EXPECT_GT(e[k].median, e[k - 1].median) << name << ": error must grow with theta";
+        EXPECT_LT(e[k].ipp, e[k - 1].ipp) << name << ": cost must fall with theta";
       }
-      EXPECT_GT(e.median, last_median) << set.name << ": error must grow with theta";
-      EXPECT_LT(e.ipp, last_ipp) << set.name << ": cost must fall with theta";
-      last_median = e.median;
-      last_ipp = e.ipp;
     }
+    const double order_02_04 = std::log2(e[2].median / e[0].median);
+    const double order_025_05 = std::log2(e[3].median / e[1].median);
+    std::printf("  %-15s error order in theta: %.2f (0.2 -> 0.4), %.2f (0.25 -> 0.5)\n", name, order_02_04,
+                order_025_05);
+    EXPECT_GT(order_02_04, 2.5) << name;
+    EXPECT_GT(order_025_05, 2.5) << name;
+    EXPECT_LT(e[3].p99, 1e-2) << name << " at theta = 0.5";
   }
 }
 
@@ -501,3 +498,4 @@ TEST(Gravity, SettingsFromParams) {
   bad2.set("gravity.theta", 0.0);
   EXPECT_THROW(GravitySettings::from_params(bad2), InputError);
 }
+
