@@ -235,8 +235,9 @@ TEST(Gravity, CoincidentParticlesHaveNoForceAndFinitePotential) {
 // expanded to the quadrupole about their centre of mass, the first neglected term is the
 // octupole, so the relative force error falls at least as theta^3 (measured medians: order
 // 3.1-4.4).  Halving theta must divide the median error by at least 2^2.5 = 5.7: a
-// monopole-only tree is of order 2 (ratio 4) and a centre of mass misplaced to the box
-// centre leaves a dipole, order 1 (ratio 2); both fail.  Also: the error grows and the
+// monopole-only tree is of order 2 (ratio 4; seen on the clustered set, measured 2.0-2.3 --
+// the cells of the uniform sets have almost no quadrupole) and a centre of mass misplaced to
+// the box centre leaves a dipole, order 1 (ratio 2); both fail.  Also: the error grows and the
 // cost falls with theta, and at the default theta = 0.5 the 99th percentile is below 1%.
 TEST(Gravity, TreeMatchesDirectSummation) {
   std::vector<std::pair<const char*, Particles>> sets;
