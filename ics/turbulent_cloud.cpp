@@ -11,10 +11,11 @@
 // that E_kin / |E_pot| = ic.virial_ratio, with the analytic potential energy of a
 // uniform sphere E_pot = -(3/5) G M^2 / R (G = gravity.G).
 //
-// Thermal energy: u = 1.5 ic.temperature_cs^2.  An isothermal EOS ignores u (P =
-// eos.cs^2 rho); 1.5 cs^2 is the conventional thermal energy of gas whose isothermal
-// sound speed is cs (u = cs^2 / (gamma - 1) for a monatomic gamma = 5/3 gas), kept for
-// output and for EOS types that do use u.
+// Thermal energy: u = 1.5 ic.temperature_cs^2 for an ideal gas (the thermal energy of
+// gas whose isothermal sound speed is cs, u = cs^2 / (gamma - 1) with gamma = 5/3).  The
+// non-evolving EOSs (isothermal, polytropic, barotropic) set u from rho themselves and
+// their sound speed is eos.cs: a value of ic.temperature_cs given for them is refused
+// unless it equals eos.cs, so that it cannot silently do nothing.
 #include <cmath>
 
 #include "ics/initial_conditions.hpp"
@@ -33,6 +34,10 @@ InitialConditions make_turbulent_cloud(const Params& params) {
   const double G = params.get_double("gravity.G");
   const double virial = params.get_double("ic.virial_ratio");
   const double cs = params.get_double("ic.temperature_cs");
+  if (params.get_string("eos.type") != "ideal" && params.origin("ic.temperature_cs") != "default" &&
+      cs != params.get_double("eos.cs"))
+    params.fail("ic.temperature_cs", "has no effect with eos.type = \"" + params.get_string("eos.type") +
+                                         "\": the gas's sound speed is eos.cs (remove the key or set it equal)");
   const int grid = static_cast<int>(params.get_int("ic.turb_grid"));
   const double slope = params.get_double("ic.turb_slope");
   const TurbulenceMode mode = turbulence_mode_from_name(params.get_string("ic.turb_mode"));

@@ -98,6 +98,7 @@ void Simulation::start(InitialConditions ic) {
   snapshot_index_ = 0;
   checkpoint_index_ = 0;
   particle_updates_ = 0;
+  e_lost_ = 0.0;
   e_tot0_ = energies().tot;
 }
 
@@ -201,6 +202,7 @@ double Simulation::timestep() const {
   // for the whole acceleration when the softening follows h; with a fixed softening eps,
   // h for the hydrodynamic part and eps for gravity (Power et al. 2003; GADGET-4).
   const double eps_fixed = gravity_ ? gravity_softening_ : 0.0;
+  const bool evolve_u = eos_.evolves_u();
 #pragma omp parallel for reduction(min : dt) schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     const double h = p_.h[i];
@@ -213,7 +215,7 @@ double Simulation::timestep() const {
       const double a = norm(p_.acc[i]);
       if (a > 0) dti = std::min(dti, f * std::sqrt(h / a));
     }
-    if (fe > 0 && p_.dudt[i] < 0 && p_.u[i] > 0) dti = std::min(dti, fe * p_.u[i] / -p_.dudt[i]);
+    if (evolve_u && fe > 0 && p_.dudt[i] < 0 && p_.u[i] > 0) dti = std::min(dti, fe * p_.u[i] / -p_.dudt[i]);
     dt = std::min(dt, dti);
   }
   const double dt_max = params_.get_double("time.dt_max");
@@ -221,7 +223,18 @@ double Simulation::timestep() const {
   return dt;
 }
 
+double Simulation::heating_rate() const {
+  // Serial sum in particle order: reproducible for any thread count.
+  double h = 0.0;
+  for (std::size_t i = 0; i < p_.size(); ++i) h += p_.mass[i] * p_.dudt[i];
+  return h;
+}
+
 void Simulation::step(double dt) {
+  // A non-evolving EOS discards the viscous and conductive heating: count it in E_lost
+  // (trapezoidal over the step, as the kicks would have applied it to u).
+  const bool count_lost = !eos_.evolves_u();
+  const double heat0 = count_lost ? heating_rate() : 0.0;
   DensityStats ds;
   try {
     propagator_->step(domain_, dt, ds);
@@ -229,6 +242,7 @@ void Simulation::step(double dt) {
     throw RunFailure(at_step() + e.what());
   }
   record_density_stats(ds);
+  if (count_lost) e_lost_ += 0.5 * dt * (heat0 + heating_rate());
   time_ += dt;
   dt_prev_ = dt;
   ++step_;
@@ -309,7 +323,7 @@ void Simulation::write_checkpoint() {
   // Every clock holds the *next* output time, so that a file written at an output time
   // (the checkpoint timer included) continues from it.
   st.clocks = {{"dt_prev", dt_prev_}, {"next_snapshot", next_snapshot_}, {"next_checkpoint", next_checkpoint_},
-               {"next_energy", next_energy_}, {"e_tot0", e_tot0_}, {"e_rel_max", e_rel_max_}};
+               {"next_energy", next_energy_}, {"e_tot0", e_tot0_}, {"e_rel_max", e_rel_max_}, {"e_lost", e_lost_}};
   st.counters = {{"snapshot_index", snapshot_index_}, {"checkpoint_index", checkpoint_index_ + 1},
                  {"particle_updates", particle_updates_}};
   const std::string path = numbered(out_dir_, "restart", checkpoint_index_);
@@ -377,6 +391,7 @@ void Simulation::restart(const std::string& file) {
   next_energy_ = clock("next_energy");
   e_tot0_ = clock("e_tot0");
   e_rel_max_ = st.clocks.count("e_rel_max") ? st.clocks.at("e_rel_max") : 0.0;
+  e_lost_ = st.clocks.count("e_lost") ? st.clocks.at("e_lost") : 0.0;
   snapshot_index_ = counter("snapshot_index");
   checkpoint_index_ = counter("checkpoint_index");
   particle_updates_ = counter("particle_updates");
@@ -416,7 +431,7 @@ void Simulation::restart(const std::string& file) {
 
 void Simulation::open_energy_file(bool append) {
   energy_log_.open((fs::path(out_dir_) / "energy.txt").string(),
-                   "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max", append);
+                   "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max E_lost", append);
 }
 
 void Simulation::write_energy_row() {
@@ -424,14 +439,15 @@ void Simulation::write_energy_row() {
   const Energies e = energies();
   double alpha_max = 0;
   for (double a : p_.alpha) alpha_max = std::max(alpha_max, a);
-  const double rel = e_tot0_ != 0 ? (e.tot - e_tot0_) / std::abs(e_tot0_) : 0.0;
+  // E_tot + E_lost is what the discrete equations conserve (E_lost = 0 for an ideal gas).
+  const double rel = e_tot0_ != 0 ? (e.tot + e_lost_ - e_tot0_) / std::abs(e_tot0_) : 0.0;
   e_rel_max_ = std::max(e_rel_max_, std::abs(rel));
   std::ostringstream out;
   out << std::setprecision(16) << time_ << " " << step_ << " " << std::setprecision(10) << dt_prev_ << " "
       << std::setprecision(16) << e.kin << " " << e.therm << " " << e.pot << " " << e.tot << " "
       << e.momentum.x << " " << e.momentum.y << " " << e.momentum.z << " " << e.angular_momentum.x << " "
       << e.angular_momentum.y << " " << e.angular_momentum.z << " " << std::setprecision(6) << rel << " "
-      << alpha_max;
+      << alpha_max << " " << std::setprecision(16) << e_lost_;
   energy_log_.write_line(out.str());
 }
 
@@ -460,7 +476,7 @@ void Simulation::write_summary(double wall_s) const {
         << num(density_calls_ ? static_cast<double>(h_iterations_) / (static_cast<double>(density_calls_) * p_.size()) : 0.0) << ",\n"
         << "  \"h_bisections\": " << h_bisections_ << ",\n"
         << "  \"mean_neighbours\": " << num(density_calls_ ? neighbours_sum_ / density_calls_ : 0.0) << ",\n"
-        << "  \"energy_rel_error_final\": " << num(e_tot0_ != 0 ? (e.tot - e_tot0_) / std::abs(e_tot0_) : 0.0) << ",\n"
+        << "  \"energy_rel_error_final\": " << num(e_tot0_ != 0 ? (e.tot + e_lost_ - e_tot0_) / std::abs(e_tot0_) : 0.0) << ",\n"
         << "  \"energy_rel_error_max\": " << num(e_rel_max_) << ",\n"
         << "  \"run_id\": \"" << run_id_ << "\",\n"
         << "  \"phases\": {";

@@ -67,6 +67,9 @@ class Simulation {
   double timestep() const;
 
   Energies energies() const;
+  // Viscous and conductive heating discarded so far by a non-evolving EOS (0 for an ideal
+  // gas): E_tot + energy_lost() is what the discrete equations conserve.
+  double energy_lost() const { return e_lost_; }
   Particles& particles() { return p_; }
   const Particles& particles() const { return p_; }
   const Box& box() const { return domain_.box(); }
@@ -94,6 +97,7 @@ class Simulation {
   [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;
   std::string at_step() const;  // "at step N, time t: " for failure messages
   void record_density_stats(const DensityStats& ds);
+  double heating_rate() const;  // sum of m du/dt
   void relax(const Relaxation& rx);
   void open_energy_file(bool append);
   std::string eta_text();
@@ -120,7 +124,8 @@ class Simulation {
   std::int64_t snapshot_index_ = 0, checkpoint_index_ = 0;
   std::int64_t particle_updates_ = 0;
   double e_tot0_ = 0.0;
-  double e_rel_max_ = 0.0;  // max |E_tot - E_tot(0)| / |E_tot(0)| over the energy rows
+  double e_rel_max_ = 0.0;
+  double e_lost_ = 0.0;     // heating discarded by a non-evolving EOS (energy.txt E_lost)  // max |E_tot - E_tot(0)| / |E_tot(0)| over the energy rows
   std::string out_dir_;
   std::string run_id_;            // identity of this run (restart files, output folder lock)
   std::string restart_file_;      // the file continued from ("" for a fresh run)

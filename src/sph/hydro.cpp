@@ -384,7 +384,9 @@ void Hydro::forces(Particles& p, const Octree& tree) const {
         // Total acceleration: hydro + gravity (computed before) + grad-h gravity term.
         p.acc_grav[i] += acc_gh;
         p.acc[i] = acc + p.acc_grav[i];
-        p.dudt[i] = evolve_u ? dudt_pdv + dudt_visc + dudt_cond : 0.0;
+        // A non-evolving EOS fixes u(rho) (the pdV part); dudt then holds the viscous and
+        // conductive heating the EOS discards, for the E_lost column of energy.txt.
+        p.dudt[i] = evolve_u ? dudt_pdv + dudt_visc + dudt_cond : dudt_visc + dudt_cond;
         p.vsig_max[i] = vsig_max;
       }
     }

@@ -54,7 +54,7 @@ const std::vector<ParamSpec>& param_schema() {
        {"mixed", "solenoidal", "compressive"}},
       {"ic.turb_grid", T::Int, "64", "-", "turbulent_cloud: FFT grid cells per side", {}, 8, 4096},
       {"ic.virial_ratio", T::Float, "1.0", "-", "turbulent_cloud: E_kin / |E_pot| after scaling the velocities", {}, 0, 1e300},
-      {"ic.temperature_cs", T::Float, "0.1", "code velocity", "turbulent_cloud: isothermal sound speed used for u", {}, 0, 1e300},
+      {"ic.temperature_cs", T::Float, "0.1", "code velocity", "turbulent_cloud: isothermal sound speed used for u of an ideal gas (other EOSs: eos.cs; a different value here is refused)", {}, 0, 1e300},
 
       // ---------------------------------------------------------------- time
       {"time.end", T::Float, "0.2", "code time", "end time", {}, 0, 1e300},
