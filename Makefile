@@ -94,9 +94,9 @@ test: bin/emden $(REL)/unit_tests
 	$(MAKE) --no-print-directory unit
 	$(MAKE) --no-print-directory validation
 
-# Everything but the CLI tests (they run the release binary) and the whole-run suites that
+# Everything but the CLI and DataSafety tests (they run the release binary) and the whole-run suites that
 # take seconds at -O3 and many minutes under the sanitizers (shock tubes, EOS energy runs).
-SAN_EXCLUDE := CLI.*:SwitchShockTube.*:EosEnergy.*
+SAN_EXCLUDE := CLI.*:DataSafety.*:SwitchShockTube.*:EosEnergy.*:EnergyBookkeeping.*
 sanitize: $(SAN)/unit_tests
 	ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=print_stacktrace=1 OMP_NUM_THREADS=2 \
 	  bash tests/run_unit.sh ./$(SAN)/unit_tests --gtest_filter=-$(SAN_EXCLUDE)
