@@ -29,7 +29,7 @@ check() {  # check NAME COMMAND...
     echo "[FAIL] $name ($((SECONDS - t0)) s); last lines of $OUT/$name.log:"
     tail -n 15 "$OUT/$name.log" | sed 's/^/    /'
   fi
-  grep -E '^(L1_density|L1_velocity|L1_pressure|converges|peak_density|shock_radius|max_rel_energy_error|density_error|central_density|max_rel_difference)' "$OUT/$name.log" |
+  grep -E '^(L1_density|L1_velocity|L1_pressure|converges|peak_density|shock_radius|max_rel_energy_error|density_error|central_density|max_rel_difference|1D difference)' "$OUT/$name.log" |
     grep -vE '^shock_radius_(shell|densest)' | sed 's/^/    /' || true
 }
 
@@ -115,14 +115,35 @@ sys.exit(0 if ok else 1)
 PY
     $PYTHON analysis/energy.py "$OUT/sedov/energy.txt" --max-rel-error 1e-3
 }
+# converges_1d COARSE_ENERGY FINE_ENERGY REFERENCE: with twice the particles, the largest
+# difference from the independent 1D solution at t = 0.5 and 0.8 must fall at least as
+# fast as half of first order in h (h ~ N^-1/3: ratio <= 2^-1/6 = 0.891).  SPH converges
+# at first order in h at shocks (the bounce); a solution converging to a wrong answer
+# stalls and fails this.  Measured: Evrard 0.197 -> 0.152 (ratio 0.77), polytrope
+# collapse 0.100 -> 0.065 (ratio 0.65), N = 2500 -> 5000.
+converges_1d() {
+  local c f
+  c=$($PYTHON analysis/lagrangian1d.py compare "$1" "$3" --times 0.5,0.8 --max-rel 10 | sed -n 's/^max_rel_difference //p') &&
+    f=$($PYTHON analysis/lagrangian1d.py compare "$2" "$3" --times 0.5,0.8 --max-rel 10 | sed -n 's/^max_rel_difference //p') &&
+    $PYTHON -c "
+import sys
+c, f = float('$c'), float('$f')
+ok = f <= 2 ** (-1 / 6) * c
+print('1D difference: N/2 %.4f  N %.4f  ratio %.3f (bound 0.891)  %s' % (c, f, f / c, 'ok' if ok else 'FAIL'))
+sys.exit(0 if ok else 1)"
+}
 evrard() {
   $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard\"" --set ic.particles=5000 \
     --set time.end=1.0 --set output.snapshot_interval=0.2 &&
     $PYTHON analysis/energy.py "$OUT/evrard/energy.txt" --max-rel-error 1e-3 &&
-    # Against the independent 1D Lagrangian solution (analysis/reference): measured at this N
-    # 2.6e-2 (t = 0.5) and 1.5e-1 (t = 0.8, the bounce) of |E_pot|; 1.2e-1 at N = 1e4.
+    # Against the independent 1D Lagrangian solution (analysis/reference): convergence with N
+    # (converges_1d, above) is the test; 0.2 of |E_pot| is only a guard against gross errors
+    # (measured at this N 2.6e-2 at t = 0.5 and 1.5e-1 at the bounce, t = 0.8).
     $PYTHON analysis/lagrangian1d.py compare "$OUT/evrard/energy.txt" analysis/reference/evrard_1d.txt \
-      --times 0.5,0.8 --max-rel 0.2
+      --times 0.5,0.8 --max-rel 0.2 &&
+    $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard_half\"" --set ic.particles=2500 \
+      --set time.end=0.8 --set output.snapshot_interval=0.4 &&
+    converges_1d "$OUT/evrard_half/energy.txt" "$OUT/evrard/energy.txt" analysis/reference/evrard_1d.txt
 }
 restart_bitwise() {
   local d="$OUT/restart"
@@ -163,10 +184,14 @@ polytrope_collapse() {
   $EMDEN run params/polytrope_collapse.toml $QUIET --set output.dir="\"$OUT/poly_col\"" \
     --set ic.particles=5000 --set time.end=1.2 --set output.snapshot_interval=0.4 &&
     $PYTHON analysis/energy.py "$OUT/poly_col/energy.txt" --max-rel-error 2e-3 &&
-    # Against the 1D Lagrangian solution: measured 4.7e-2 (t = 0.5) and 6.5e-2 (t = 0.8) of
-    # |E_pot| at this N, 2.0e-2 and 4.4e-2 at N = 2e4.
+    # Against the 1D Lagrangian solution: convergence with N (converges_1d, above) is the test;
+    # 0.08 of |E_pot| only guards against gross errors (measured 4.7e-2 at t = 0.5 and
+    # 6.5e-2 at t = 0.8 at this N, 2.0e-2 and 4.4e-2 at N = 2e4).
     $PYTHON analysis/lagrangian1d.py compare "$OUT/poly_col/energy.txt" \
-      analysis/reference/polytrope_collapse_1d.txt --times 0.5,0.8 --max-rel 0.08
+      analysis/reference/polytrope_collapse_1d.txt --times 0.5,0.8 --max-rel 0.08 &&
+    $EMDEN run params/polytrope_collapse.toml $QUIET --set output.dir="\"$OUT/poly_col_half\"" \
+      --set ic.particles=2500 --set time.end=0.8 --set output.snapshot_interval=0.4 &&
+    converges_1d "$OUT/poly_col_half/energy.txt" "$OUT/poly_col/energy.txt" analysis/reference/polytrope_collapse_1d.txt
 }
 yt_reads() {
   $PYTHON analysis/check_yt.py "$OUT/sod/snapshot_0002.hdf5" --out "$OUT/yt_sod.png" &&
