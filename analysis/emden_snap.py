@@ -535,6 +535,14 @@ def read_energy(path):
     return {name: data[:, i].copy() for i, name in enumerate(names)}
 
 
+def conserved_total(cols):
+    """E_tot (its column, or the sum of the parts) plus E_lost where energy.txt has it: the
+    heating a non-evolving EOS discards, so that E_tot + E_lost is the conserved total."""
+    epot = cols.get("E_pot", np.zeros_like(cols["time"]))
+    etot = cols["E_tot"] if "E_tot" in cols else cols["E_kin"] + cols["E_therm"] + epot
+    return etot + cols["E_lost"] if "E_lost" in cols else etot
+
+
 def energy_error(cols, path="energy.txt"):
     """max |E_tot - E_tot(0)| / scale over the rows of an energy table.
 
@@ -548,7 +556,7 @@ def energy_error(cols, path="energy.txt"):
     if len(cols["time"]) == 0:
         raise AnalysisError("energy file %s: no data rows" % path)
     epot = cols.get("E_pot", np.zeros_like(cols["time"]))
-    etot = cols["E_tot"] if "E_tot" in cols else cols["E_kin"] + cols["E_therm"] + epot
+    etot = conserved_total(cols)
     e0 = etot[0]
     note = "scale |E_tot(0)|"
     scale = abs(e0)

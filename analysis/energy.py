@@ -6,6 +6,7 @@ energies dashed where one exists (--reference auto: a run whose snapshot_0000.hd
 is the Evrard or the n = 1.5, u x 0.2 polytrope collapse; analysis/reference/),
 and prints (machine-greppable)
   max_rel_energy_error = max_t |E_tot(t) - E_tot(0)| / |E_tot(0)|
+  (with E_tot + E_lost where energy.txt has E_lost: a non-evolving EOS's discarded heating)
 If E_tot(0) == 0 the scale is |E_kin| + |E_therm| + |E_pot| at t = 0 instead,
 and the output says so (energy_scale_note).  Also prints the final relative
 error, the number of rows and the time span.
@@ -54,6 +55,10 @@ def energy_figure(cols, err_scale, title, path, reference=None):
     ax1.plot(t, cols["E_therm"], color="C1", label="E_therm")
     ax1.plot(t, epot, color="C2", label="E_pot")
     ax1.plot(t, etot, "k-", lw=1.5, label="E_tot")
+    lost = "E_lost" in cols and np.any(cols["E_lost"] != 0)
+    if lost:  # a non-evolving EOS: the heating it discarded, and the conserved total
+        ax1.plot(t, etot + cols["E_lost"], "k:", lw=1.5, label="E_tot + E_lost")
+    conserved = es.conserved_total(cols)
     if reference is not None:
         label, ref = reference
         for c, col in (("E_kin", "C0"), ("E_therm", "C1"), ("E_pot", "C2")):
@@ -61,10 +66,11 @@ def energy_figure(cols, err_scale, title, path, reference=None):
     ax1.set_ylabel("energy (code units)")
     ax1.legend(fontsize=7.5, ncol=2, loc="lower right")
     ax1.set_title(title, fontsize=10)
-    ax2.plot(t, (etot - etot[0]) / err_scale, "k-", label="(E_tot - E_tot(0)) / scale")
+    name = "E_tot + E_lost" if lost else "E_tot"
+    ax2.plot(t, (conserved - conserved[0]) / err_scale, "k-", label="(%s - E_tot(0)) / scale" % name)
     ax2.legend(fontsize=8)
     ax2.axhline(0.0, color="0.7", lw=0.8)
-    ax2.set_ylabel("(E_tot - E_tot(0)) / scale")
+    ax2.set_ylabel("change of %s / scale" % name)
     ax2.set_xlabel("time")
     fig.tight_layout()
     es.save_figure(fig, path)
@@ -84,7 +90,10 @@ def analyse(path, out, bound, bounds, reference="auto"):
     es.report("E_tot_final", etot[-1])
     es.report("energy_scale", scale)
     es.report("energy_scale_note", note)
-    es.report("final_rel_energy_error", abs(etot[-1] - etot[0]) / scale)
+    if "E_lost" in cols:
+        es.report("E_lost_final", cols["E_lost"][-1])
+    conserved = es.conserved_total(cols)
+    es.report("final_rel_energy_error", abs(conserved[-1] - conserved[0]) / scale)
     es.report("max_rel_energy_error", err)
     if out:
         ref = reference_for(path, reference)
