@@ -25,6 +25,12 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
+// The folder that holds a file ("." for a bare name).
+std::string folder_of(const std::string& file) {
+  const fs::path parent = fs::path(file).parent_path();
+  return parent.empty() ? "." : parent.string();
+}
+
 std::string numbered(const std::string& dir, const char* stem, std::int64_t k) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%s_%04lld.hdf5", stem, static_cast<long long>(k));
@@ -249,6 +255,11 @@ void Simulation::step(double dt) {
   particle_updates_ += static_cast<std::int64_t>(p_.size());
 }
 
+double Simulation::relative_energy_error(const Energies& e) const {
+  // E_tot + E_lost is what the discrete equations conserve (E_lost = 0 for an ideal gas).
+  return e_tot0_ != 0 ? (e.tot + e_lost_ - e_tot0_) / std::abs(e_tot0_) : 0.0;
+}
+
 Energies Simulation::energies() const {
   Energies e;
   // Serial sums in particle order: reproducible for any thread count.
@@ -342,9 +353,8 @@ const std::vector<std::string>& Simulation::restart_changeable_keys() {
 }
 
 void Simulation::check_restart_parameters(const std::string& file,
-                                          const std::vector<std::pair<std::string, std::string>>& stored) const {
+                                          const std::map<std::string, std::string>& was) const {
   const auto& free_keys = restart_changeable_keys();
-  std::map<std::string, std::string> was(stored.begin(), stored.end());
   std::ostringstream diff;
   int ndiff = 0;
   for (const auto& [key, now] : params_.resolved()) {
@@ -366,7 +376,8 @@ void Simulation::restart(const std::string& file) {
   SnapshotMeta meta;
   RestartState st;
   read_restart(file, p_, meta, st);
-  check_restart_parameters(file, meta.parameters);
+  const std::map<std::string, std::string> was(meta.parameters.begin(), meta.parameters.end());
+  check_restart_parameters(file, was);
   domain_.set_box(meta.box);
   if (gravity_ && domain_.box().periodic)
     params_.fail("gravity.enabled", "self-gravity with periodic boundaries is not supported yet");
@@ -406,7 +417,6 @@ void Simulation::restart(const std::string& file) {
   }
   // Output clocks: a changed interval or end time takes effect from the restart time;
   // unchanged ones keep the stored clocks (bitwise continuation).
-  std::map<std::string, std::string> was(meta.parameters.begin(), meta.parameters.end());
   auto changed = [&](const char* key) {
     const auto it = was.find(key);
     return it == was.end() || it->second != render_value(params_.value(key));
@@ -423,10 +433,7 @@ void Simulation::restart(const std::string& file) {
   if (end_changed || changed("output.energy_interval") || !(next_energy_ > time_ + eps))
     next_energy_ = energy_dt > 0 ? next_multiple(time_, energy_dt, t_end_, 1e-9) : time_;
   // Without --set output.dir, continue in the folder that holds the file.
-  if (params_.origin("output.dir") != "--set") {
-    const fs::path parent = fs::path(file).parent_path();
-    out_dir_ = parent.empty() ? "." : parent.string();
-  }
+  if (params_.origin("output.dir") != "--set") out_dir_ = folder_of(file);
 }
 
 void Simulation::open_energy_file(bool append) {
@@ -439,8 +446,7 @@ void Simulation::write_energy_row() {
   const Energies e = energies();
   double alpha_max = 0;
   for (double a : p_.alpha) alpha_max = std::max(alpha_max, a);
-  // E_tot + E_lost is what the discrete equations conserve (E_lost = 0 for an ideal gas).
-  const double rel = e_tot0_ != 0 ? (e.tot + e_lost_ - e_tot0_) / std::abs(e_tot0_) : 0.0;
+  const double rel = relative_energy_error(e);
   e_rel_max_ = std::max(e_rel_max_, std::abs(rel));
   std::ostringstream out;
   out << std::setprecision(16) << time_ << " " << step_ << " " << std::setprecision(10) << dt_prev_ << " "
@@ -476,7 +482,7 @@ void Simulation::write_summary(double wall_s) const {
         << num(density_calls_ ? static_cast<double>(h_iterations_) / (static_cast<double>(density_calls_) * p_.size()) : 0.0) << ",\n"
         << "  \"h_bisections\": " << h_bisections_ << ",\n"
         << "  \"mean_neighbours\": " << num(density_calls_ ? neighbours_sum_ / density_calls_ : 0.0) << ",\n"
-        << "  \"energy_rel_error_final\": " << num(e_tot0_ != 0 ? (e.tot + e_lost_ - e_tot0_) / std::abs(e_tot0_) : 0.0) << ",\n"
+        << "  \"energy_rel_error_final\": " << num(relative_energy_error(e)) << ",\n"
         << "  \"energy_rel_error_max\": " << num(e_rel_max_) << ",\n"
         << "  \"run_id\": \"" << run_id_ << "\",\n"
         << "  \"phases\": {";
@@ -550,8 +556,7 @@ void Simulation::prepare_output_folder() {
     // from before run ids existed belongs to the folder it lies in.
     if (run_id_.empty() || run_id_ == "unknown") {
       std::error_code ec;
-      ours = fs::equivalent(fs::path(restart_file_).parent_path().empty() ? "." : fs::path(restart_file_).parent_path(),
-                            out_dir_, ec);
+      ours = fs::equivalent(folder_of(restart_file_), out_dir_, ec);
     } else {
       ours = folder_->previous_run_id() == run_id_;
     }

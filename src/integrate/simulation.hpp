@@ -86,8 +86,10 @@ class Simulation {
  private:
   void prepare_output_folder();
   void check_neighbour_number() const;
-  void check_restart_parameters(const std::string& file,
-                                const std::vector<std::pair<std::string, std::string>>& stored) const;
+  // stored: the restart file's parameters, key -> TOML literal.
+  void check_restart_parameters(const std::string& file, const std::map<std::string, std::string>& stored) const;
+  // (E_tot + E_lost - E_tot(0)) / |E_tot(0)|, the conserved total's relative change.
+  double relative_energy_error(const Energies& e) const;
   void write_snapshot_numbered();
   void write_checkpoint();
   void write_energy_row();
