@@ -1,0 +1,8 @@
+# The runs whose energy.txt files are stored here, made with the global-step integrator
+# before block time steps existed (commit 5528142).  tests/unit/test_block_steps.cpp reruns
+# them with time.individual_steps = false and requires every row to match byte for byte.
+E=bin/emden P=params
+$E run $P/sod.toml --set output.dir='"sod"' --set ic.spacing=0.03125 --set time.end=0.05 --set run.threads=2
+$E run $P/evrard.toml --set output.dir='"evr"' --set ic.particles=2000 --set time.end=0.6 --set run.threads=2
+$E run $P/sedov.toml --set output.dir='"sed"' --set ic.particles=3000 --set time.end=0.01 --set viscosity.switch='"morris_monaghan"' --set run.threads=2
+$E run $P/turbulent_cloud.toml --set output.dir='"cloud"' --set ic.particles=2000 --set time.end=0.02 --set run.threads=2
