@@ -461,7 +461,7 @@ void Gravity::make_groups(const Octree& tree) {
     group_children(nodes, moments_, 0, groups_);
 }
 
-GravityStats Gravity::compute(Particles& p, const Octree& tree) {
+GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned char* active) {
   GravityStats st;
   const std::size_t n = p.size();
   if (s_.direct) {
@@ -519,14 +519,37 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
     gravity_detail::Lists& L = lists_[omp_get_thread_num()];
     Targets T;
     T.sp.n = 0;
+    std::vector<int> targets;  // the group's particles that get forces (all, or the active ones)
+    targets.reserve(kGroup);
 #pragma omp for schedule(dynamic)
     for (int g = 0; g < ngroups; ++g) {
       const gravity_detail::Group& grp = groups[g];
-      const Vec3 gmin = grp.bmin, gmax = grp.bmax;
-      const double grs = grp.rsoft;
+      Vec3 gmin = grp.bmin, gmax = grp.bmax;
+      double grs = grp.rsoft;
+      targets.clear();
+      if (!active) {
+        for (int i = grp.begin; i < grp.end; ++i) targets.push_back(i);
+      } else {
+        // Block steps: walk for the active particles only, with their (tighter) bounds.
+        const double inf = std::numeric_limits<double>::infinity();
+        gmin = Vec3(inf, inf, inf);
+        gmax = Vec3(-inf, -inf, -inf);
+        grs = 0.0;
+        for (int i = grp.begin; i < grp.end; ++i) {
+          if (!active[i]) continue;
+          targets.push_back(i);
+          for (int k = 0; k < 3; ++k) {
+            gmin[k] = std::min(gmin[k], p.pos[i][k]);
+            gmax[k] = std::max(gmax[k], p.pos[i][k]);
+          }
+          grs = std::max(grs, zeta_ * eps_[i]);
+        }
+        if (targets.empty()) continue;
+      }
+      const int nt = static_cast<int>(targets.size());
       double amin = std::numeric_limits<double>::infinity();
       if (relative)
-        for (int i = grp.begin; i < grp.end; ++i) amin = std::min(amin, norm(p.acc_grav[i]));
+        for (int i : targets) amin = std::min(amin, norm(p.acc_grav[i]));
       const bool use_rel = relative && amin > 0 && std::isfinite(amin);
       const double rel_bound = tol * amin;
 
@@ -568,10 +591,10 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
       for (int leaf : L.soft_leaves) n_soft += walk[leaf].count;
       const int nr_newton = static_cast<int>(L.newton.size() / 2);
       const int n_mp = static_cast<int>(L.nodes.size());
-      for (int b = grp.begin; b < grp.end; b += kChunk) {
-        T.n = std::min(kChunk, grp.end - b);
+      for (int b = 0; b < nt; b += kChunk) {
+        T.n = std::min(kChunk, nt - b);
         for (int t = 0; t < T.n + 8; ++t) {
-          const int j = b + std::min(t, T.n - 1);  // padding: copies of the last target
+          const int j = targets[b + std::min(t, T.n - 1)];  // padding: copies of the last target
           T.x[t] = p.pos[j].x;
           T.y[t] = p.pos[j].y;
           T.z[t] = p.pos[j].z;
@@ -615,8 +638,8 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
         }
         ops.multipoles(mom_d, kMomStride, L.nodes.data(), n_mp, T);
         for (int t = 0; t < T.n; ++t) {
-          p.acc_grav[b + t] = Vec3(G * T.ax[t], G * T.ay[t], G * T.az[t]);
-          p.potential[b + t] = -G * T.pot[t];
+          p.acc_grav[T.idx[t]] = Vec3(G * T.ax[t], G * T.ay[t], G * T.az[t]);
+          p.potential[T.idx[t]] = -G * T.pot[t];
         }
         n_part += T.n * (n_newton + n_soft - 1);  // the target itself is in the softened list
         n_node += T.n * static_cast<long long>(n_mp);
@@ -629,7 +652,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree) {
   return st;
 }
 
-void Gravity::compute_direct(Particles& p) const {
+void Gravity::compute_direct(Particles& p, const unsigned char* active) const {
   const long n = static_cast<long>(p.size());
   p.acc_grav.resize(n);
   p.potential.resize(n);
@@ -638,6 +661,7 @@ void Gravity::compute_direct(Particles& p) const {
   const double G = s_.G;
 #pragma omp parallel for schedule(dynamic, 16) if (n >= 512)
   for (long i = 0; i < n; ++i) {
+    if (active && !active[i]) continue;
     const Vec3 xi = p.pos[i];
     const double hi = eps_of(p, i);
     double ax = 0, ay = 0, az = 0, pot = 0;

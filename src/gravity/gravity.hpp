@@ -108,10 +108,12 @@ class Gravity {
   // centre of mass, traceless quadrupole about it, max softening radius) are computed here
   // each call.  With settings.direct it calls compute_direct and ignores the tree.
   // Throws InputError for periodic boxes (not supported).
-  GravityStats compute(Particles& p, const Octree& tree);
+  // With `active` (block steps) only the particles with active[i] != 0 are computed (every
+  // particle still acts as a source, at its current position).
+  GravityStats compute(Particles& p, const Octree& tree, const unsigned char* active = nullptr);
 
   // O(N^2) direct summation with the same softening.
-  void compute_direct(Particles& p) const;
+  void compute_direct(Particles& p, const unsigned char* active = nullptr) const;
 
   // E_pot = 1/2 sum_i m_i potential_i (no self energy, see above).
   static double potential_energy(const Particles& p);

@@ -1,6 +1,8 @@
 #include "integrate/propagator.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "util/errors.hpp"
@@ -34,6 +36,17 @@ void Propagator::check_support_fits_box(const Domain& d) const {
   }
 }
 
+void Propagator::check_density(const DensityStats& stats) const {
+  if (stats.unconverged == 0) return;
+  // An h that did not converge within sph.h_max_iterations is not kept silently.
+  std::ostringstream msg;
+  msg << "the h-density solve did not converge for " << stats.unconverged << " particles (sph.h_max_iterations = "
+      << hydro_.settings().h_max_iterations << ", sph.h_tolerance = " << hydro_.settings().h_tolerance
+      << "); first IDs:";
+  for (std::uint64_t id : stats.unconverged_ids) msg << " " << id;
+  throw RunFailure(msg.str());
+}
+
 std::vector<std::size_t> Propagator::forces(Domain& d, double dt_prev, DensityStats& stats) const {
   Particles& p = d.particles();
   std::vector<std::size_t> order;
@@ -44,15 +57,7 @@ std::vector<std::size_t> Propagator::forces(Domain& d, double dt_prev, DensitySt
   {
     PhaseTimer t(phases_, "density");
     stats = hydro_.density(p, d.tree(), dt_prev);
-    if (stats.unconverged > 0) {
-      // An h that did not converge within sph.h_max_iterations is not kept silently.
-      std::ostringstream msg;
-      msg << "the h-density solve did not converge for " << stats.unconverged << " particles (sph.h_max_iterations = "
-          << hydro_.settings().h_max_iterations << ", sph.h_tolerance = " << hydro_.settings().h_tolerance
-          << "); first IDs:";
-      for (std::uint64_t id : stats.unconverged_ids) msg << " " << id;
-      throw RunFailure(msg.str());
-    }
+    check_density(stats);
     if (d.box().periodic) check_support_fits_box(d);
     hydro_.update_viscosity_switch(p, dt_prev);
   }
@@ -127,6 +132,223 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
       }
     }
   }
+}
+
+void Propagator::active_forces(Domain& d, const ActiveSet& act, DensityStats& stats) const {
+  Particles& p = d.particles();
+  const std::size_t n = p.size();
+  {
+    PhaseTimer t(phases_, "density");
+    stats = hydro_.density(p, d.tree(), 0.0, &act);
+    check_density(stats);
+    if (d.box().periodic) check_support_fits_box(d);
+    hydro_.update_viscosity_switch(p, 0.0, &act);
+  }
+  {
+    PhaseTimer t(phases_, "gravity");
+    if (gravity_) {
+      if (direct_) gravity_->compute_direct(p, act.active);
+      else gravity_->compute(p, d.tree(), act.active);
+    } else {
+      for (std::size_t i = 0; i < n; ++i)
+        if (act.active[i]) p.acc_grav[i] = Vec3(), p.potential[i] = 0.0;
+    }
+  }
+  {
+    PhaseTimer t(phases_, "forces");
+    hydro_.forces(p, d.tree(), &act);
+  }
+}
+
+BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const BlockSettings& bs,
+                                       DensityStats& stats) const {
+  Particles& p = d.particles();
+  const std::size_t n = p.size();
+  const long nl = static_cast<long>(n);
+  const bool evolve_u = eos_.evolves_u();
+  const HydroSettings& hs = hydro_.settings();
+  const bool mm = hs.viscosity_switch == ViscositySwitch::MorrisMonaghan;
+  BlockStepReport rep;
+  const std::int64_t ti0 = tl.ti;
+  const double t_start = tl.time_of(ti0);
+
+  // ---- 1. open the steps that start here: the longest power-of-two step within
+  // dt_allowed that starts on a multiple of itself; kick by half of it.
+  {
+    PhaseTimer t(phases_, "integrate");
+    std::vector<std::size_t> too_short;
+    for (std::size_t i = 0; i < n; ++i)
+      if (p.ti_end[i] == ti0 && (!(p.dt_allowed[i] >= bs.dt_min) || tl.bin_for(p.dt_allowed[i]) < 0))
+        too_short.push_back(i);
+    if (!too_short.empty()) {
+      std::partial_sort(too_short.begin(), too_short.begin() + std::min<std::size_t>(5, too_short.size()),
+                        too_short.end(),
+                        [&](std::size_t a, std::size_t b) { return p.dt_allowed[a] < p.dt_allowed[b]; });
+      std::ostringstream msg;
+      msg << "time step collapse: " << too_short.size() << " particles need a step below time.dt_min = " << bs.dt_min
+          << " (or below the integer time line's resolution " << tl.tick() << "), the shortest dt = "
+          << p.dt_allowed[too_short[0]] << "; worst IDs:";
+      for (std::size_t k = 0; k < std::min<std::size_t>(5, too_short.size()); ++k) msg << " " << p.id[too_short[k]];
+      throw RunFailure(msg.str());
+    }
+    const int max_bin = BlockTimeline::aligned_bin(ti0);
+#pragma omp parallel for schedule(static)
+    for (long i = 0; i < nl; ++i) {
+      if (p.ti_end[i] != ti0) continue;
+      const int b = std::min(tl.bin_for(p.dt_allowed[i]), max_bin);
+      p.time_bin[i] = b;
+      p.ti_begin[i] = ti0;
+      p.ti_end[i] = ti0 + (std::int64_t(1) << b);
+      const double dt = tl.time_of(p.ti_end[i]) - t_start;
+      p.vel_half[i] = p.vel[i] + (0.5 * dt) * p.acc[i];
+      p.u_half[i] = evolve_u ? p.u[i] + 0.5 * dt * p.dudt[i] : p.u[i];
+    }
+    if (!evolve_u)  // the heating the kick would have given u (serial: reproducible)
+      for (std::size_t i = 0; i < n; ++i)
+        if (p.ti_begin[i] == ti0) rep.energy_lost += p.mass[i] * p.dudt[i] * 0.5 * (tl.time_of(p.ti_end[i]) - t_start);
+  }
+
+  // ---- 2. the next synchronisation point: the earliest end of a step
+  std::int64_t ti1 = BlockTimeline::kSpan;
+  int min_bin = BlockTimeline::kMaxBin;
+  for (std::size_t i = 0; i < n; ++i) {
+    ti1 = std::min(ti1, p.ti_end[i]);
+    min_bin = std::min(min_bin, p.time_bin[i]);
+  }
+  const double t1 = tl.time_of(ti1);
+  const double dts = t1 - t_start;
+  rep.dt_sync = dts;
+  rep.time = t1;
+  rep.dt_min_step = std::ldexp(tl.tick(), min_bin);
+
+  // ---- 3. drift every particle to t1: positions with the half-step velocity (exact
+  // leapfrog for each particle's own step); velocities and u predicted to t1 with the
+  // accelerations of the step's start; for particles not updated at t1 also h and rho
+  // (continuity: d ln rho/dt = -div v, d ln h/dt = div v / 3) and P, c_s from the EOS.
+  {
+    PhaseTimer t(phases_, "integrate");
+#pragma omp parallel for schedule(static)
+    for (long i = 0; i < nl; ++i) {
+      p.pos[i] += dts * p.vel_half[i];
+      const double tb = tl.time_of(p.ti_begin[i]), te = tl.time_of(p.ti_end[i]);
+      const double since_mid = t1 - (tb + 0.5 * (te - tb));
+      p.vel[i] = p.vel_half[i] + since_mid * p.acc[i];
+      if (evolve_u) p.u[i] = p.u_half[i] + since_mid * p.dudt[i];
+      if (p.h[i] > 0) p.h[i] *= std::min(1.25, std::max(0.8, std::exp(dts * p.divv[i] / 3.0)));
+      if (p.ti_end[i] != ti1) {
+        p.rho[i] *= std::exp(-dts * p.divv[i]);
+        p.u[i] = eos_.internal_energy(p.rho[i], p.u[i]);
+        p.pressure[i] = eos_.pressure(p.rho[i], p.u[i]);
+        p.cs[i] = eos_.sound_speed(p.rho[i], p.u[i]);
+      }
+      if (mm) {
+        p.alpha[i] += dts * p.dalpha_dt[i];
+        p.alpha[i] = std::min(std::max(p.alpha[i], hs.alpha_min), hs.alpha_max);
+      }
+    }
+  }
+  if (evolve_u) {
+    std::vector<std::size_t> neg;
+    for (std::size_t i = 0; i < n; ++i)
+      if (p.u[i] < 0) neg.push_back(i);
+    if (!neg.empty()) throw RunFailure(negative_u_report(p, neg));
+  }
+  tl.ti = ti1;
+
+  // ---- 4. the tree: rebuilt (Morton re-sort) or refitted to the drifted particles
+  std::size_t n_active = 0;
+  for (std::size_t i = 0; i < n; ++i) n_active += p.ti_end[i] == ti1;
+  rep.active = n_active;
+  tl.active_since_build += static_cast<std::int64_t>(n_active);
+  {
+    PhaseTimer t(phases_, "tree");
+    if (d.tree().empty() ||
+        static_cast<double>(tl.active_since_build) >= bs.rebuild_fraction * static_cast<double>(n)) {
+      d.sync(kernel_.support());
+      tl.active_since_build = 0;
+      rep.rebuilt = true;
+    } else {
+      d.tree().refit(p, kernel_.support());
+    }
+  }
+
+  // ---- 5. density, gravity and forces of the particles whose step ends at t1
+  std::vector<unsigned char> active(n);
+  std::vector<double> dt_own(n);
+  std::vector<int> nb_min(n, std::numeric_limits<int>::max()), wake(n, std::numeric_limits<int>::max());
+  for (std::size_t i = 0; i < n; ++i) {
+    active[i] = p.ti_end[i] == ti1;
+    dt_own[i] = tl.time_of(p.ti_end[i]) - tl.time_of(p.ti_begin[i]);
+  }
+  ActiveSet act;
+  act.active = active.data();
+  act.dt = dt_own.data();
+  act.time_bin = p.time_bin.data();
+  act.limiter_levels = bs.limiter_levels;
+  act.neighbour_min_bin = nb_min.data();
+  act.wake_bin = wake.data();
+  active_forces(d, act, stats);
+
+  PhaseTimer t(phases_, "integrate");
+  // ---- 6. wake-ups: a particle whose neighbour's step is more than the limiter factor
+  // shorter ends its step at the next multiple of (that step x factor); its opening kick
+  // is corrected to the shortened step (its drift is not redone).
+  if (bs.limiter_levels >= 0) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (active[i] || wake[i] >= p.time_bin[i]) continue;
+      const int w = std::max(0, wake[i]);
+      const std::int64_t end = ((ti1 >> w) + 1) << w;
+      if (end >= p.ti_end[i]) continue;
+      const double tb = tl.time_of(p.ti_begin[i]);
+      const double shorten = 0.5 * ((tl.time_of(end) - tb) - (tl.time_of(p.ti_end[i]) - tb));
+      p.vel_half[i] += shorten * p.acc[i];
+      if (evolve_u) p.u_half[i] += shorten * p.dudt[i];
+      else rep.energy_lost += p.mass[i] * p.dudt[i] * shorten;
+      p.ti_end[i] = end;
+      p.time_bin[i] = w;
+      const double since_mid = t1 - (tb + 0.5 * (tl.time_of(end) - tb));
+      p.vel[i] = p.vel_half[i] + since_mid * p.acc[i];
+      if (evolve_u) p.u[i] = p.u_half[i] + since_mid * p.dudt[i];
+    }
+  }
+
+  // ---- 7. close the active particles' steps: second half kick with the new forces, and
+  // the longest step the criteria and the limiter allow for the next one.
+  const double tick = tl.tick();
+  std::vector<std::size_t> neg;
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nl; ++i) {
+    if (!active[i]) continue;
+    const double h_dt = 0.5 * dt_own[i];
+    p.vel[i] = p.vel_half[i] + h_dt * p.acc[i];
+    if (evolve_u) {
+      p.u[i] = p.u_half[i] + h_dt * p.dudt[i];
+      p.pressure[i] = eos_.pressure(p.rho[i], p.u[i]);
+      p.cs[i] = eos_.sound_speed(p.rho[i], p.u[i]);
+    }
+    double dt = bs.criteria.capped(bs.criteria.particle(p, i));
+    if (bs.limiter_levels >= 0) {
+      if (nb_min[i] != std::numeric_limits<int>::max())
+        dt = std::min(dt, std::ldexp(tick, nb_min[i] + bs.limiter_levels));
+      if (wake[i] != std::numeric_limits<int>::max()) dt = std::min(dt, std::ldexp(tick, std::max(0, wake[i])));
+    }
+    p.dt_allowed[i] = dt;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!active[i]) continue;
+    if (!evolve_u) rep.energy_lost += p.mass[i] * p.dudt[i] * 0.5 * dt_own[i];
+    else if (p.u[i] < 0) neg.push_back(i);
+  }
+  if (!neg.empty()) throw RunFailure(negative_u_report(p, neg));
+
+  // ---- 8. the end of the segment: every particle is synchronised there
+  if (ti1 == BlockTimeline::kSpan) {
+    std::fill(p.ti_begin.begin(), p.ti_begin.end(), 0);
+    std::fill(p.ti_end.begin(), p.ti_end.end(), 0);
+    tl.open = false;
+    tl.ti = 0;
+  }
+  return rep;
 }
 
 }  // namespace emden

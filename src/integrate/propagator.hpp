@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "domain/domain.hpp"
+#include "integrate/block_steps.hpp"
 #include "gravity/gravity.hpp"
 #include "sph/eos.hpp"
 #include "sph/hydro.hpp"
@@ -37,8 +38,19 @@ class Propagator {
   // One KDK step of size dt.
   void step(Domain& d, double dt, DensityStats& stats) const;
 
+  // Block time steps: one step from the current synchronisation point to the next.
+  // Opens the steps of the particles whose step ended at tl.ti (bins from dt_allowed, kick
+  // by half their step), drifts every particle to the next tick at which some step ends
+  // (positions; velocities, u, h, rho and pressure predicted), computes density, gravity
+  // and forces of the particles whose step ends there, wakes up neighbours (limiter), and
+  // closes their steps (second half kick, new dt_allowed).  Throws RunFailure as forces().
+  BlockStepReport block_step(Domain& d, BlockTimeline& tl, const BlockSettings& bs, DensityStats& stats) const;
+
  private:
   void check_support_fits_box(const Domain& d) const;
+  // density -> switch -> gravity -> forces for the active particles of `act`.
+  void active_forces(Domain& d, const ActiveSet& act, DensityStats& stats) const;
+  void check_density(const DensityStats& stats) const;
 
   const Kernel& kernel_;
   const EquationOfState& eos_;

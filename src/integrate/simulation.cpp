@@ -74,6 +74,18 @@ Simulation::Simulation(const Params& params)
     gravity_softening_ = params_.get_double("gravity.softening");
   }
   propagator_ = std::make_unique<Propagator>(kernel_, eos_, *hydro_, gravity_.get(), gravity_direct_, phase_s_);
+  criteria_.courant = params_.get_double("time.courant");
+  criteria_.force_factor = params_.get_double("time.force_factor");
+  criteria_.energy_factor = params_.get_double("time.energy_factor");
+  criteria_.eps_fixed = gravity_ ? gravity_softening_ : 0.0;
+  criteria_.evolve_u = eos_.evolves_u();
+  criteria_.dt_max = params_.get_double("time.dt_max");
+  individual_ = params_.get_bool("time.individual_steps");
+  block_.criteria = criteria_;
+  block_.dt_min = params_.get_double("time.dt_min");
+  const double limiter = params_.get_double("time.limiter_factor");
+  if (limiter > 0 && limiter < 1) params_.fail("time.limiter_factor", "must be 0 (off) or at least 1");
+  block_.limiter_levels = limiter > 0 ? static_cast<int>(std::floor(std::log2(limiter))) : -1;
   t_end_ = params_.get_double("time.end");
   out_dir_ = params_.get_string("output.dir");
   const std::int64_t threads = params_.get_int("run.threads");
@@ -96,6 +108,7 @@ void Simulation::start(InitialConditions ic) {
   compute_forces(0.0);
   if (ic.relax.time > 0) relax(ic.relax);
   dt_next_ = timestep();
+  if (individual_) init_block_steps();
   const double snap_dt = params_.get_double("output.snapshot_interval");
   const double ckpt_dt = params_.get_double("output.checkpoint_interval");
   next_snapshot_ = snap_dt > 0 ? next_multiple(time_, snap_dt, t_end_, 1e-9) : t_end_;
@@ -130,7 +143,7 @@ std::vector<std::size_t> Simulation::compute_forces(double dt_prev) {
   } catch (const RunFailure& e) {
     throw RunFailure(at_step() + e.what());
   }
-  record_density_stats(ds);
+  record_density_stats(ds, p_.size());
   return order;
 }
 
@@ -140,11 +153,47 @@ std::string Simulation::at_step() const {
   return msg.str();
 }
 
-void Simulation::record_density_stats(const DensityStats& ds) {
+void Simulation::record_density_stats(const DensityStats& ds, std::size_t solved) {
   h_iterations_ += ds.iterations;
   h_bisections_ += ds.bisections;
-  neighbours_sum_ += ds.mean_neighbours;
+  neighbours_sum_ += ds.mean_neighbours * static_cast<double>(solved);
+  density_solved_ += static_cast<std::int64_t>(solved);
   ++density_calls_;
+}
+
+void Simulation::init_block_steps() {
+  const std::size_t n = p_.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    p_.ti_begin[i] = p_.ti_end[i] = 0;
+    p_.time_bin[i] = 0;
+    p_.dt_allowed[i] = criteria_.capped(criteria_.particle(p_, i));
+  }
+  timeline_ = BlockTimeline();
+}
+
+double Simulation::next_sync_target() const {
+  double target = std::min(next_snapshot_, t_end_);
+  if (std::isfinite(next_checkpoint_)) target = std::min(target, next_checkpoint_);
+  if (params_.get_double("output.energy_interval") > 0) target = std::min(target, next_energy_);
+  return target;
+}
+
+std::size_t Simulation::block_step() {
+  DensityStats ds;
+  BlockStepReport r;
+  try {
+    r = propagator_->block_step(domain_, timeline_, block_, ds);
+  } catch (const RunFailure& e) {
+    throw RunFailure(at_step() + e.what());
+  }
+  record_density_stats(ds, r.active);
+  e_lost_ += r.energy_lost;
+  time_ = r.time;  // the segment's end exactly when the step closed it
+  dt_prev_ = r.dt_sync;
+  dt_shortest_ = r.dt_min_step;
+  ++step_;
+  particle_updates_ += static_cast<std::int64_t>(r.active);
+  return r.active;
 }
 
 void Simulation::relax(const Relaxation& rx) {
@@ -199,34 +248,12 @@ void Simulation::relax(const Relaxation& rx) {
 }
 
 double Simulation::timestep() const {
-  const double C = params_.get_double("time.courant");
-  const double f = params_.get_double("time.force_factor");
-  const double fe = params_.get_double("time.energy_factor");
   double dt = INFINITY;
   const std::size_t n = p_.size();
-  // Force criterion dt = f sqrt(l / |a|) with l the length on which the force varies: h
-  // for the whole acceleration when the softening follows h; with a fixed softening eps,
-  // h for the hydrodynamic part and eps for gravity (Power et al. 2003; GADGET-4).
-  const double eps_fixed = gravity_ ? gravity_softening_ : 0.0;
-  const bool evolve_u = eos_.evolves_u();
+  const TimestepCriteria& c = criteria_;
 #pragma omp parallel for reduction(min : dt) schedule(static)
-  for (std::size_t i = 0; i < n; ++i) {
-    const double h = p_.h[i];
-    double dti = C * h / std::max(p_.vsig_max[i], 1e-300);
-    if (eps_fixed > 0) {
-      const double ah = norm(p_.acc[i] - p_.acc_grav[i]), ag = norm(p_.acc_grav[i]);
-      if (ah > 0) dti = std::min(dti, f * std::sqrt(h / ah));
-      if (ag > 0) dti = std::min(dti, f * std::sqrt(eps_fixed / ag));
-    } else {
-      const double a = norm(p_.acc[i]);
-      if (a > 0) dti = std::min(dti, f * std::sqrt(h / a));
-    }
-    if (evolve_u && fe > 0 && p_.dudt[i] < 0 && p_.u[i] > 0) dti = std::min(dti, fe * p_.u[i] / -p_.dudt[i]);
-    dt = std::min(dt, dti);
-  }
-  const double dt_max = params_.get_double("time.dt_max");
-  if (dt_max > 0) dt = std::min(dt, dt_max);
-  return dt;
+  for (std::size_t i = 0; i < n; ++i) dt = std::min(dt, c.particle(p_, i));
+  return c.capped(dt);
 }
 
 double Simulation::heating_rate() const {
@@ -247,10 +274,11 @@ void Simulation::step(double dt) {
   } catch (const RunFailure& e) {
     throw RunFailure(at_step() + e.what());
   }
-  record_density_stats(ds);
+  record_density_stats(ds, p_.size());
   if (count_lost) e_lost_ += 0.5 * dt * (heat0 + heating_rate());
   time_ += dt;
   dt_prev_ = dt;
+  dt_shortest_ = dt;
   ++step_;
   particle_updates_ += static_cast<std::int64_t>(p_.size());
 }
@@ -337,6 +365,20 @@ void Simulation::write_checkpoint() {
                {"next_energy", next_energy_}, {"e_tot0", e_tot0_}, {"e_rel_max", e_rel_max_}, {"e_lost", e_lost_}};
   st.counters = {{"snapshot_index", snapshot_index_}, {"checkpoint_index", checkpoint_index_ + 1},
                  {"particle_updates", particle_updates_}};
+  if (individual_) {
+    // The integer time line and the tree the run has (rebuilt from the stored keys).
+    const Octree& tree = domain_.tree();
+    st.clocks["block_t0"] = timeline_.t0;
+    st.clocks["block_t1"] = timeline_.t1;
+    st.counters["block_open"] = timeline_.open ? 1 : 0;
+    st.counters["block_ti"] = timeline_.ti;
+    st.counters["block_updates_since_build"] = timeline_.active_since_build;
+    st.counters["tree_built"] = tree.empty() ? 0 : 1;
+    st.clocks["tree_cx"] = tree.root_center().x;
+    st.clocks["tree_cy"] = tree.root_center().y;
+    st.clocks["tree_cz"] = tree.root_center().z;
+    st.clocks["tree_half"] = tree.root_half();
+  }
   const std::string path = numbered(out_dir_, "restart", checkpoint_index_);
   write_restart(path, p_, snapshot_meta(), st);
   ++checkpoint_index_;
@@ -409,6 +451,18 @@ void Simulation::restart(const std::string& file) {
   check_neighbour_number();
 
   const double t_scale = std::max(std::abs(t_end_), 1e-300);
+  if (individual_) {
+    if (!st.counters.count("block_open"))
+      throw InputError(file + ": restart file has no block time-step state (written with time.individual_steps = false?)");
+    timeline_.open = counter("block_open") != 0;
+    timeline_.t0 = clock("block_t0");
+    timeline_.t1 = clock("block_t1");
+    timeline_.ti = counter("block_ti");
+    timeline_.active_since_build = counter("block_updates_since_build");
+    if (counter("tree_built"))
+      domain_.tree().rebuild_from_keys(p_, domain_.box(), kernel_.support(),
+                                       Vec3(clock("tree_cx"), clock("tree_cy"), clock("tree_cz")), clock("tree_half"));
+  }
   if (!(t_end_ > time_ + kTimeEps * t_scale)) {
     std::ostringstream msg;
     msg << "time.end = " << t_end_ << " is not after the time of the restart file " << file << " (t = "
@@ -432,6 +486,13 @@ void Simulation::restart(const std::string& file) {
     next_checkpoint_ = ckpt_dt > 0 ? next_multiple(time_, ckpt_dt, t_end_, 1e-9) : INFINITY;
   if (end_changed || changed("output.energy_interval") || !(next_energy_ > time_ + eps))
     next_energy_ = energy_dt > 0 ? next_multiple(time_, energy_dt, t_end_, 1e-9) : time_;
+  if (individual_ && timeline_.open && next_sync_target() < timeline_.t1 - eps) {
+    std::ostringstream msg;
+    msg << file << " was written between synchronisation points (t = " << std::setprecision(17) << time_
+        << "); its particles are synchronised next at t = " << timeline_.t1
+        << ": time.end and the output intervals may only change what comes after that";
+    params_.fail(params_.origin("time.end") == "--set" ? "time.end" : "output.snapshot_interval", msg.str());
+  }
   // Without --set output.dir, continue in the folder that holds the file.
   if (params_.origin("output.dir") != "--set") out_dir_ = folder_of(file);
 }
@@ -479,9 +540,10 @@ void Simulation::write_summary(double wall_s) const {
         << "  \"updates_per_second\": " << num(wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0) << ",\n"
         << "  \"threads\": " << omp_get_max_threads() << ",\n"
         << "  \"h_iterations_per_particle\": "
-        << num(density_calls_ ? static_cast<double>(h_iterations_) / (static_cast<double>(density_calls_) * p_.size()) : 0.0) << ",\n"
+        << num(density_solved_ ? static_cast<double>(h_iterations_) / static_cast<double>(density_solved_) : 0.0) << ",\n"
         << "  \"h_bisections\": " << h_bisections_ << ",\n"
-        << "  \"mean_neighbours\": " << num(density_calls_ ? neighbours_sum_ / density_calls_ : 0.0) << ",\n"
+        << "  \"mean_neighbours\": " << num(density_solved_ ? neighbours_sum_ / static_cast<double>(density_solved_) : 0.0) << ",\n"
+        << "  \"individual_steps\": " << (individual_ ? "true" : "false") << ",\n"
         << "  \"energy_rel_error_final\": " << num(relative_energy_error(e)) << ",\n"
         << "  \"energy_rel_error_max\": " << num(e_rel_max_) << ",\n"
         << "  \"run_id\": \"" << run_id_ << "\",\n"
@@ -507,13 +569,13 @@ std::string Simulation::eta_text() {
   // by orders of magnitude: the average since the start is no guide), and no ETA at all
   // while the step is still falling fast.
   const double wall = seconds_since(wall_start_);
-  rate_samples_.push_back({wall, time_, dt_prev_});
+  rate_samples_.push_back({wall, time_, dt_shortest_});
   while (rate_samples_.size() > 2 && rate_samples_[1][0] < wall - 20.0) rate_samples_.erase(rate_samples_.begin());
   if (rate_samples_.size() > 64) rate_samples_.erase(rate_samples_.begin());
   const auto& a = rate_samples_.front();
   const double dwall = wall - a[0], dsim = time_ - a[1];
   if (rate_samples_.size() < 2 || !(dwall > 0) || !(dsim > 0)) return "ETA unknown";
-  if (dt_prev_ < 0.5 * a[2]) return "ETA unknown (dt falling)";
+  if (dt_shortest_ < 0.5 * a[2]) return "ETA unknown (dt falling)";
   char buf[64];
   std::snprintf(buf, sizeof buf, "ETA %.0f s", (t_end_ - time_) * dwall / dsim);
   return buf;
@@ -527,7 +589,7 @@ void Simulation::progress_line(bool final_line) {
   const double rate = wall > 0 ? (particle_updates_ - updates_at_start_) / wall : 0.0;
   const std::string eta = final_line ? "(done)" : eta_text();
   std::fprintf(stderr, "emden: t = %.6g / %.6g  step %lld  dt %.3e  %.3g updates/s  %s\n", time_, t_end_,
-               static_cast<long long>(step_), dt_prev_, rate, eta.c_str());
+               static_cast<long long>(step_), dt_shortest_, rate, eta.c_str());
 }
 
 void Simulation::print_end_summary(double wall_s) const {
@@ -580,6 +642,36 @@ void Simulation::prepare_output_folder() {
   }
 }
 
+void Simulation::global_step(double dt_min) {
+  const double t_scale = std::max(std::abs(t_end_), 1e-300);
+  double target = std::min(next_snapshot_, t_end_);
+  if (std::isfinite(next_checkpoint_)) target = std::min(target, next_checkpoint_);
+  double dt = dt_next_;
+  bool hits_target = false;
+  if (time_ + dt >= target - kTimeEps * t_scale) {
+    dt = target - time_;
+    hits_target = true;
+  } else if (time_ + 2 * dt > target) {
+    dt = 0.5 * (target - time_);  // avoid a sliver step before the output time
+  }
+  if (!(dt >= dt_min)) {
+    std::ostringstream msg;
+    msg << "time step collapse at step " << step_ << ", time " << time_ << ": dt = " << dt << " < time.dt_min = " << dt_min;
+    // Name the particles with the smallest Courant steps.
+    std::vector<std::size_t> idx(p_.size());
+    for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
+    std::partial_sort(idx.begin(), idx.begin() + std::min<std::size_t>(5, idx.size()), idx.end(),
+                      [&](std::size_t a, std::size_t b) { return p_.h[a] / p_.vsig_max[a] < p_.h[b] / p_.vsig_max[b]; });
+    msg << "; worst IDs:";
+    for (std::size_t k = 0; k < std::min<std::size_t>(5, idx.size()); ++k) msg << " " << p_.id[idx[k]];
+    throw RunFailure(msg.str());
+  }
+  step(dt);
+  if (hits_target) time_ = target;  // land exactly on the output time
+  check_finite();
+  dt_next_ = timestep();
+}
+
 int Simulation::run() {
   prepare_output_folder();
   // From here a signal is honoured at the end of a step with a checkpoint.
@@ -604,44 +696,30 @@ int Simulation::run() {
   std::int64_t steps_this_run = 0;
   while (time_ < t_end_ - kTimeEps * t_scale) {
     if (max_steps > 0 && steps_this_run >= max_steps) break;
-    double target = std::min(next_snapshot_, t_end_);
-    if (std::isfinite(next_checkpoint_)) target = std::min(target, next_checkpoint_);
-    double dt = dt_next_;
-    bool hits_target = false;
-    if (time_ + dt >= target - kTimeEps * t_scale) {
-      dt = target - time_;
-      hits_target = true;
-    } else if (time_ + 2 * dt > target) {
-      dt = 0.5 * (target - time_);  // avoid a sliver step before the output time
+    // Energy rows, snapshots and restart files need every particle at the same time: with
+    // block steps that is each segment's end (the output times) and any step that updated
+    // every particle.
+    bool synchronised = true;
+    if (individual_) {
+      if (!timeline_.open) timeline_.begin(time_, next_sync_target());
+      synchronised = block_step() == p_.size();
+      ++steps_this_run;
+      check_finite();
+    } else {
+      global_step(dt_min);
+      ++steps_this_run;
     }
-    if (!(dt >= dt_min)) {
-      std::ostringstream msg;
-      msg << "time step collapse at step " << step_ << ", time " << time_ << ": dt = " << dt << " < time.dt_min = " << dt_min;
-      // Name the particles with the smallest Courant steps.
-      std::vector<std::size_t> idx(p_.size());
-      for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
-      std::partial_sort(idx.begin(), idx.begin() + std::min<std::size_t>(5, idx.size()), idx.end(),
-                        [&](std::size_t a, std::size_t b) { return p_.h[a] / p_.vsig_max[a] < p_.h[b] / p_.vsig_max[b]; });
-      msg << "; worst IDs:";
-      for (std::size_t k = 0; k < std::min<std::size_t>(5, idx.size()); ++k) msg << " " << p_.id[idx[k]];
-      throw RunFailure(msg.str());
-    }
-    step(dt);
-    ++steps_this_run;
-    if (hits_target) time_ = target;  // land exactly on the output time
-    check_finite();
-    dt_next_ = timestep();
 
-    if (energy_dt <= 0 || time_ >= next_energy_ - kTimeEps * t_scale) {
+    if (synchronised && (energy_dt <= 0 || time_ >= next_energy_ - kTimeEps * t_scale)) {
       write_energy_row();
       if (energy_dt > 0) next_energy_ = next_multiple(time_, energy_dt, t_end_, 1e-9);
     }
     const bool at_end = time_ >= t_end_ - kTimeEps * t_scale;
-    if (time_ >= next_snapshot_ - kTimeEps * t_scale || at_end) {
+    if (synchronised && (time_ >= next_snapshot_ - kTimeEps * t_scale || at_end)) {
       write_snapshot_numbered();
       next_snapshot_ = snap_dt > 0 ? next_multiple(time_, snap_dt, t_end_, 1e-9) : t_end_;
     }
-    if (std::isfinite(next_checkpoint_) && time_ >= next_checkpoint_ - kTimeEps * t_scale) {
+    if (synchronised && std::isfinite(next_checkpoint_) && time_ >= next_checkpoint_ - kTimeEps * t_scale) {
       // Advance the clock first: the file must hold the next checkpoint time, not its own.
       next_checkpoint_ = next_multiple(time_, ckpt_dt, t_end_, 1e-9);
       write_checkpoint();

@@ -16,7 +16,9 @@
 
 #include "domain/domain.hpp"
 #include "gravity/gravity.hpp"
+#include "integrate/block_steps.hpp"
 #include "integrate/propagator.hpp"
+#include "integrate/timestep.hpp"
 #include "ics/initial_conditions.hpp"
 #include "io/run_folder.hpp"
 #include "io/snapshot.hpp"
@@ -98,12 +100,22 @@ class Simulation {
   void check_finite() const;
   [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;
   std::string at_step() const;  // "at step N, time t: " for failure messages
-  void record_density_stats(const DensityStats& ds);
+  void record_density_stats(const DensityStats& ds, std::size_t solved);
   double heating_rate() const;  // sum of m du/dt
   void relax(const Relaxation& rx);
   void open_energy_file(bool append);
   std::string eta_text();
   void print_end_summary(double wall_s) const;
+  // Block steps: every particle synchronised at the current time with dt_allowed from the
+  // criteria (after the forces of a fresh start or a relaxation).
+  void init_block_steps();
+  // One global KDK step: dt_next_ shortened to land on the next output time; time step
+  // collapse below dt_min is a RunFailure.  Computes dt_next_ for the step after.
+  void global_step(double dt_min);
+  // One block step (to the next synchronisation point); returns the number of particles updated.
+  std::size_t block_step();
+  // The next time every particle must be synchronised at (output times, time.end).
+  double next_sync_target() const;
 
   Params params_;
   Kernel kernel_;
@@ -118,6 +130,11 @@ class Simulation {
   Particles& p_ = domain_.particles();
   PhaseSeconds phase_s_;
   std::unique_ptr<Propagator> propagator_;
+  TimestepCriteria criteria_;
+  // block time steps (time.individual_steps)
+  bool individual_ = true;
+  BlockSettings block_;
+  BlockTimeline timeline_;
 
   // clocks
   double time_ = 0.0, t_end_ = 0.0, dt_prev_ = 0.0, dt_next_ = 0.0;
@@ -142,8 +159,9 @@ class Simulation {
   double sim_t_start_ = 0.0;
   std::int64_t updates_at_start_ = 0;
   // density-solver diagnostics for summary.json
-  std::int64_t h_iterations_ = 0, h_bisections_ = 0, density_calls_ = 0;
-  double neighbours_sum_ = 0.0;
+  std::int64_t h_iterations_ = 0, h_bisections_ = 0, density_calls_ = 0, density_solved_ = 0;
+  double neighbours_sum_ = 0.0;  // sum over density calls of (mean neighbours x particles solved)
+  double dt_shortest_ = 0.0;     // the shortest particle step of the last step (progress, ETA)
 };
 
 }  // namespace emden

@@ -589,6 +589,10 @@ template <> struct RestartType<std::uint64_t> {
   static hid_t file() { return H5T_STD_U64LE; }
   static hid_t mem() { return H5T_NATIVE_UINT64; }
 };
+template <> struct RestartType<std::int64_t> {
+  static hid_t file() { return H5T_STD_I64LE; }
+  static hid_t mem() { return H5T_NATIVE_INT64; }
+};
 template <> struct RestartType<int> {
   static hid_t file() { return H5T_STD_I32LE; }
   static hid_t mem() { return H5T_NATIVE_INT; }

@@ -88,17 +88,18 @@ struct DensitySums {
 
 }  // namespace
 
-DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
+DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const ActiveSet* act) const {
   const double zeta = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
   const int ngroups = static_cast<int>(groups.size());
-  std::int64_t total_iter = 0, total_bisect = 0, total_neigh = 0, total_unconv = 0;
+  std::int64_t total_iter = 0, total_bisect = 0, total_neigh = 0, total_unconv = 0, total_solved = 0;
   int max_iter = 0;
   const int max_evals = std::max(1, s_.h_max_iterations);
   std::vector<int> unconverged;  // particle indices (merged from the threads, then sorted)
 
-#pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh, total_unconv) reduction(max : max_iter)
+#pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh, total_unconv, total_solved) \
+    reduction(max : max_iter)
   {
     std::vector<int> my_unconverged;
     struct Near {
@@ -114,13 +115,19 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
 #pragma omp for schedule(dynamic, 4)
     for (int gi = 0; gi < ngroups; ++gi) {
       const TreeNode& group = tree.nodes()[groups[gi]];
-      // First guess: the previous h advanced with the continuity equation, dh/dt = h div v / 3.
-      for (int i = group.begin; i < group.begin + group.count; ++i) {
-        if (dt_prev > 0 && p.h[i] > 0)
-          p.h[i] *= std::min(1.25, std::max(0.8, 1.0 + dt_prev * p.divv[i] / 3.0));
-      }
       double group_r = 0.0;
-      for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, zeta * p.h[i]);
+      if (!act) {
+        // First guess: the previous h advanced with the continuity equation, dh/dt = h div v / 3.
+        for (int i = group.begin; i < group.begin + group.count; ++i) {
+          if (dt_prev > 0 && p.h[i] > 0)
+            p.h[i] *= std::min(1.25, std::max(0.8, 1.0 + dt_prev * p.divv[i] / 3.0));
+        }
+        for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, zeta * p.h[i]);
+      } else {  // block steps: h was predicted with the drift; only active particles count
+        for (int i = group.begin; i < group.begin + group.count; ++i)
+          if (act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
+        if (group_r == 0.0) continue;  // no active particle in this group
+      }
       // Margin so that most h updates stay inside the candidate radius.
       group_r *= 1.2;
       group_cand.clear();
@@ -128,6 +135,8 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
       group_block.fill(group_cand, p);
 
       for (int i = group.begin; i < group.begin + group.count; ++i) {
+        if (act && !act->active[i]) continue;
+        ++total_solved;
         const Vec3 xi = p.pos[i];
         const double mi = p.mass[i];
         double near_r = 0.0;
@@ -243,7 +252,8 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
         p.omega[i] = omega;
         p.divv[i] = -divv / (omega * rho);
         p.curlv[i] = norm(curl) / (omega * rho);
-        p.ddivv_dt[i] = dt_prev > 0 ? (p.divv[i] - old_divv) / dt_prev : 0.0;
+        const double dt_own = act ? act->dt[i] : dt_prev;
+        p.ddivv_dt[i] = dt_own > 0 ? (p.divv[i] - old_divv) / dt_own : 0.0;
         p.nneigh[i] = nn;
         // zeta_i = dh/drho sum_j m_j dphi_ij/dh,  dh/drho = -h/(3 rho),  dphi/dh = G dphi_dh(q)/h^2
         p.zeta[i] = s_.gravity_grad_h ? -h / (3.0 * rho) * s_.G * dphidh * hinv * hinv : 0.0;
@@ -263,7 +273,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
   st.iterations = total_iter;
   st.bisections = total_bisect;
   st.max_iterations = max_iter;
-  st.mean_neighbours = p.size() ? static_cast<double>(total_neigh) / p.size() : 0.0;
+  st.mean_neighbours = total_solved ? static_cast<double>(total_neigh) / total_solved : 0.0;
   st.unconverged = total_unconv;
   std::sort(unconverged.begin(), unconverged.end());
   for (std::size_t k = 0; k < std::min<std::size_t>(5, unconverged.size()); ++k)
@@ -271,28 +281,27 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev) const {
   return st;
 }
 
+using hydro_detail::ForceRecord;
+
 namespace {
-// What the force loop reads of a neighbour, packed in one cache-friendly record and
-// computed once per particle (so both members of a pair use bit-identical values and
-// the pairwise terms stay exactly antisymmetric).
-struct ForceRecord {
-  Vec3 pos, vel;
-  double h, hinv, h4inv, rho, cs, u, pressure, mass;
-  double p_term;   // P / (Omega rho^2)
-  double q_fac;    // 1 / (Omega rho^2)
-  double alpha;    // viscosity coefficient (Balsara-limited if asked)
-  double zeta_om;  // zeta / Omega (gravity grad-h term)
-};
+// *a = min(*a, v) atomically: the result does not depend on the order of the updates.
+inline void atomic_min(int* a, int v) {
+  int cur = __atomic_load_n(a, __ATOMIC_RELAXED);
+  while (v < cur && !__atomic_compare_exchange_n(a, &cur, v, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
+  }
+}
 }  // namespace
 
-void Hydro::forces(Particles& p, const Octree& tree) const {
+void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act) const {
   const double zeta = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
   const int ngroups = static_cast<int>(groups.size());
   const bool evolve_u = eos_.evolves_u();
   const int n = static_cast<int>(p.size());
-  std::vector<ForceRecord> rec(p.size());
+  std::vector<ForceRecord>& rec = records_;
+  rec.resize(p.size());
+  const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
 
 #pragma omp parallel
   {
@@ -327,7 +336,9 @@ void Hydro::forces(Particles& p, const Octree& tree) const {
     for (int gi = 0; gi < ngroups; ++gi) {
       const TreeNode& group = tree.nodes()[groups[gi]];
       double group_r = 0.0;
-      for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, zeta * p.h[i]);
+      for (int i = group.begin; i < group.begin + group.count; ++i)
+        if (!act || act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
+      if (group_r == 0.0) continue;  // no active particle in this group
       cand.clear();
       tree.candidates(group.bmin, group.bmax, group_r, true, cand);
       block.fill(cand, p);
@@ -336,7 +347,10 @@ void Hydro::forces(Particles& p, const Octree& tree) const {
       const std::size_t nc = cand.size();
 
       for (int i = group.begin; i < group.begin + group.count; ++i) {
+        if (act && !act->active[i]) continue;
         const ForceRecord& a = rec[i];
+        const int bin_i = limiter ? act->time_bin[i] : 0;
+        int nb_min_bin = std::numeric_limits<int>::max();
         const double ri2max = zeta * zeta * a.h * a.h;
         Vec3 acc, acc_gh;
         double dudt_pdv = 0.0, dudt_visc = 0.0, dudt_cond = 0.0, vsig_max = a.cs;
@@ -347,6 +361,12 @@ void Hydro::forces(Particles& p, const Octree& tree) const {
           if (r2c >= ri2max && r2c >= rj2max) continue;
           const int j = cand[k];
           if (j == i) continue;
+          if (limiter) {
+            const int bin_j = act->time_bin[j];
+            nb_min_bin = std::min(nb_min_bin, bin_j);
+            if (!act->active[j] && bin_j > bin_i + act->limiter_levels)
+              atomic_min(&act->wake_bin[j], bin_i + act->limiter_levels);
+          }
           const ForceRecord& b = rec[j];
           const Vec3 d = separation(box, a.pos, b.pos);
           const double r2 = norm2(d);
@@ -388,20 +408,23 @@ void Hydro::forces(Particles& p, const Octree& tree) const {
         // conductive heating the EOS discards, for the E_lost column of energy.txt.
         p.dudt[i] = evolve_u ? dudt_pdv + dudt_visc + dudt_cond : dudt_visc + dudt_cond;
         p.vsig_max[i] = vsig_max;
+        if (limiter) act->neighbour_min_bin[i] = nb_min_bin;
       }
     }
   }
 }
 
-void Hydro::update_viscosity_switch(Particles& p, double dt) const {
+void Hydro::update_viscosity_switch(Particles& p, double dt_global, const ActiveSet* act) const {
   const std::size_t n = p.size();
   switch (s_.viscosity_switch) {
     case ViscositySwitch::None:
-      for (std::size_t i = 0; i < n; ++i) p.alpha[i] = s_.alpha, p.dalpha_dt[i] = 0.0;
+      for (std::size_t i = 0; i < n; ++i)
+        if (!act || act->active[i]) p.alpha[i] = s_.alpha, p.dalpha_dt[i] = 0.0;
       break;
     case ViscositySwitch::MorrisMonaghan:
       // d alpha/dt = -(alpha - alpha_min)/tau + max(-div v, 0) (alpha_max - alpha), tau = h/(l c)
       for (std::size_t i = 0; i < n; ++i) {
+        if (act && !act->active[i]) continue;
         const double tau = p.h[i] / (s_.decay * std::max(p.cs[i], 1e-300));
         const double source = std::max(-p.divv[i], 0.0) * (s_.alpha_max - p.alpha[i]);
         p.dalpha_dt[i] = -(p.alpha[i] - s_.alpha_min) / tau + source;
@@ -414,6 +437,8 @@ void Hydro::update_viscosity_switch(Particles& p, double dt) const {
       // their R-weighted estimate).  alpha jumps up to alpha_loc and decays on tau = h/(l v_sig).
       #pragma omp parallel for schedule(static)
       for (std::size_t i = 0; i < n; ++i) {
+        if (act && !act->active[i]) continue;
+        const double dt = act ? act->dt[i] : dt_global;
         const double h = p.h[i];
         const double dv2 = p.divv[i] * p.divv[i], cv2 = p.curlv[i] * p.curlv[i];
         const double xi = dv2 / (dv2 + cv2 + 1e-300);

@@ -56,6 +56,35 @@ struct DensityStats {
   std::vector<std::uint64_t> unconverged_ids;
 };
 
+namespace hydro_detail {
+// What the force loop reads of a neighbour, packed in one cache-friendly record and
+// computed once per particle (so both members of a pair use bit-identical values and
+// the pairwise terms stay exactly antisymmetric).
+struct ForceRecord {
+  Vec3 pos, vel;
+  double h, hinv, h4inv, rho, cs, u, pressure, mass;
+  double p_term;   // P / (Omega rho^2)
+  double q_fac;    // 1 / (Omega rho^2)
+  double alpha;    // viscosity coefficient (Balsara-limited if asked)
+  double zeta_om;  // zeta / Omega (gravity grad-h term)
+};
+}  // namespace hydro_detail
+
+// Block time steps: the particles a loop updates and what it needs of their steps
+// (nullptr everywhere, or no ActiveSet at all: every particle, one global step).
+struct ActiveSet {
+  const unsigned char* active = nullptr;  // active[i] != 0: particle i is updated
+  const double* dt = nullptr;             // each particle's step that has just ended (code time)
+  // Limiter (Saitoh & Makino 2009; Durier & Dalla Vecchia 2012), in the force loop:
+  const int* time_bin = nullptr;    // every particle's current time bin
+  int limiter_levels = -1;          // log2 of time.limiter_factor (< 0: no limiter)
+  int* neighbour_min_bin = nullptr;  // out, active i: min time_bin over i's neighbours
+  // out, inactive j: lowered (atomic min, so order-independent) to time_bin_i + levels when an
+  // active neighbour i has time_bin_i + levels < time_bin_j: j must be woken up.
+  int* wake_bin = nullptr;
+  bool is_active(std::size_t i) const { return !active || active[i]; }
+};
+
 class Hydro {
  public:
   Hydro(const Kernel& kernel, const EquationOfState& eos, const HydroSettings& settings)
@@ -64,16 +93,21 @@ class Hydro {
   // Solves h and rho for every particle from the current h as first guess; fills rho, h,
   // omega, divv, curlv, ddivv_dt (from the previous divv over dt_prev), nneigh, zeta,
   // pressure and cs.  The tree must be built on p; it is refit with the new h.
-  DensityStats density(Particles& p, Octree& tree, double dt_prev) const;
+  // With an ActiveSet only its active particles are solved: their h is taken as already
+  // predicted (no continuity-equation guess here) and d(div v)/dt uses each one's own step.
+  DensityStats density(Particles& p, Octree& tree, double dt_prev, const ActiveSet* act = nullptr) const;
 
   // Total acceleration into acc = hydro + acc_grav (computed before, or zero) + the grad-h
   // gravity term, which is also added to acc_grav; du/dt into dudt, the maximum signal speed
   // over neighbours into vsig_max.
-  void forces(Particles& p, const Octree& tree) const;
+  // With an ActiveSet only the active particles' values are written; the others serve as
+  // neighbours with their predicted values.
+  void forces(Particles& p, const Octree& tree, const ActiveSet* act = nullptr) const;
 
   // Time-dependent viscosity switch after density(): Cullen & Dehnen (2010) sets alpha
   // directly; Morris & Monaghan (1997) fills dalpha_dt for the integrator.
-  void update_viscosity_switch(Particles& p, double dt) const;
+  // With an ActiveSet: its active particles, each with its own step.
+  void update_viscosity_switch(Particles& p, double dt, const ActiveSet* act = nullptr) const;
 
   const HydroSettings& settings() const { return s_; }
   const Kernel& kernel() const { return kernel_; }
@@ -83,6 +117,8 @@ class Hydro {
   const Kernel& kernel_;
   const EquationOfState& eos_;
   HydroSettings s_;
+  // Per-particle records of the force loop, kept between calls (block steps call it often).
+  mutable std::vector<hydro_detail::ForceRecord> records_;
 };
 
 }  // namespace emden

@@ -40,7 +40,15 @@ namespace emden {
   X(Vec3, acc_grav, Vec3(), "gravitational part of acc")                                       \
   X(double, dudt, 0.0, "du/dt")                                                                \
   X(double, dalpha_dt, 0.0, "d alpha/dt (Morris & Monaghan switch)")                           \
-  X(double, potential, 0.0, "specific gravitational potential")
+  X(double, potential, 0.0, "specific gravitational potential")                                \
+  /* --- block time steps (time.individual_steps; src/integrate/block_steps.hpp) --- */       \
+  X(Vec3, vel_half, Vec3(), "velocity after the opening half kick of the particle's step")     \
+  X(double, u_half, 0.0, "u after the opening half kick of the particle's step")              \
+  X(std::int64_t, ti_begin, 0, "integer time at which the particle's step began")             \
+  X(std::int64_t, ti_end, 0, "integer time at which the particle's step ends")                \
+  X(int, time_bin, 0, "the particle's step is 2^time_bin ticks of the integer time line")     \
+  X(double, dt_allowed, 0.0, "longest step allowed by the criteria and the limiter (code time)") \
+  X(std::uint64_t, tree_key, 0, "Morton key at the last tree build (restarts rebuild the tree)")
 
 struct Particles {
 #define EMDEN_DECLARE_FIELD(T, name, init, doc) std::vector<T> name;

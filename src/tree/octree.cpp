@@ -109,8 +109,27 @@ void Octree::build(Particles& p, const Box& box, double kernel_support,
     key.swap(k2);
     if (order_out) order_out->swap(order);
   }
+  p.tree_key.swap(key);
+  cut(p, center, 0.5 * side, kernel_support);
+}
+
+void Octree::rebuild_from_keys(Particles& p, const Box& box, double kernel_support, const Vec3& root_center,
+                               double root_half) {
+  box_ = box;
+  nodes_.clear();
+  leaves_.clear();
+  groups_.clear();
+  if (p.size() == 0) return;
+  cut(p, root_center, root_half, kernel_support);
+}
+
+void Octree::cut(const Particles& p, const Vec3& center, double half, double kernel_support) {
+  root_center_ = center;
+  root_half_ = half;
+  const std::vector<std::uint64_t>& key = p.tree_key;
+  const std::size_t n = p.size();
   nodes_.reserve(2 * n / std::max(1, leaf_size_) + 16);
-  build_node(key, 0, static_cast<int>(n), 0, center, 0.5 * side);
+  build_node(key, 0, static_cast<int>(n), 0, center, half);
   for (std::size_t i = 0; i < nodes_.size(); ++i)
     if (nodes_[i].leaf) leaves_.push_back(static_cast<int>(i));
   groups_.clear();

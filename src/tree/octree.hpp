@@ -42,6 +42,15 @@ class Octree {
   void build(Particles& p, const Box& box, double kernel_support,
              std::vector<std::size_t>* order = nullptr);
 
+  // The same tree again from the keys of the last build(), stored in p.tree_key (the
+  // particles must still be in that build's order), and that build's root cell: a restart
+  // continues with the tree the run had, so that refits give bitwise the same nodes.
+  void rebuild_from_keys(Particles& p, const Box& box, double kernel_support, const Vec3& root_center,
+                         double root_half);
+  const Vec3& root_center() const { return root_center_; }
+  double root_half() const { return root_half_; }
+  bool empty() const { return nodes_.empty(); }
+
   // Recompute bounding boxes and support radii bottom-up after h or positions changed
   // (positions may only move slightly: the node membership is kept).
   void refit(const Particles& p, double kernel_support);
@@ -69,6 +78,8 @@ class Octree {
                                                  const Vec3& x, double radius);
 
  private:
+  // Nodes, leaves and groups from the sorted keys in p.tree_key, then refit.
+  void cut(const Particles& p, const Vec3& center, double half, double kernel_support);
   int build_node(const std::vector<std::uint64_t>& keys, int begin, int end, int level,
                  const Vec3& center, double half);
   // Gap between intervals [lo_a, hi_a] and [lo_b, hi_b] along `axis` (periodic images too).
@@ -83,6 +94,8 @@ class Octree {
 
   int leaf_size_, group_size_;
   Box box_;
+  Vec3 root_center_;
+  double root_half_ = 0.0;
   std::vector<TreeNode> nodes_;
   std::vector<int> leaves_;
   std::vector<int> groups_;

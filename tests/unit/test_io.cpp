@@ -104,12 +104,18 @@ Particles random_particles(std::size_t n, std::uint64_t seed) {
   p.vel = random_bits_vec(rng, n);
   p.acc = random_bits_vec(rng, n);
   p.acc_grav = random_bits_vec(rng, n);
+  p.vel_half = random_bits_vec(rng, n);
   for (auto* a : {&p.mass, &p.u, &p.h, &p.alpha, &p.rho, &p.omega, &p.pressure, &p.cs, &p.divv,
-                  &p.curlv, &p.ddivv_dt, &p.vsig_max, &p.zeta, &p.dudt, &p.dalpha_dt, &p.potential})
+                  &p.curlv, &p.ddivv_dt, &p.vsig_max, &p.zeta, &p.dudt, &p.dalpha_dt, &p.potential,
+                  &p.u_half, &p.dt_allowed})
     *a = random_bits(rng, n);
   for (std::size_t i = 0; i < n; ++i) {
     p.id[i] = rng();
     p.nneigh[i] = static_cast<int>(static_cast<std::uint32_t>(rng()));
+    p.ti_begin[i] = static_cast<std::int64_t>(rng());
+    p.ti_end[i] = static_cast<std::int64_t>(rng());
+    p.time_bin[i] = static_cast<int>(static_cast<std::uint32_t>(rng()));
+    p.tree_key[i] = rng();
   }
   p.id[0] = 0;
   p.id[1] = ~std::uint64_t(0);
@@ -707,7 +713,7 @@ TEST(IOInputFile, NonHdf5MissingAndDirectoryAreInputErrors) {
 
 TEST(IORestart, RoundTripsEveryArrayClockAndCounterBitForBit) {
   // Keep this list in step with particles.hpp (the writer static_asserts the same count).
-  static_assert(sizeof(Particles) == 22 * sizeof(std::vector<double>), "update this test");
+  static_assert(sizeof(Particles) == 29 * sizeof(std::vector<double>), "update this test");
   TempDir tmp;
   const std::string path = tmp.file("restart_0003.hdf5");
   const std::size_t n = 301;
@@ -757,6 +763,13 @@ TEST(IORestart, RoundTripsEveryArrayClockAndCounterBitForBit) {
   EXPECT_TRUE(same_bits(q.dudt, p.dudt));
   EXPECT_TRUE(same_bits(q.dalpha_dt, p.dalpha_dt));
   EXPECT_TRUE(same_bits(q.potential, p.potential));
+  EXPECT_TRUE(same_bits(q.vel_half, p.vel_half));
+  EXPECT_TRUE(same_bits(q.u_half, p.u_half));
+  EXPECT_TRUE(same_bits(q.ti_begin, p.ti_begin));
+  EXPECT_TRUE(same_bits(q.ti_end, p.ti_end));
+  EXPECT_TRUE(same_bits(q.time_bin, p.time_bin));
+  EXPECT_TRUE(same_bits(q.dt_allowed, p.dt_allowed));
+  EXPECT_TRUE(same_bits(q.tree_key, p.tree_key));
 
   EXPECT_EQ(bits(s.time), bits(st.time));
   EXPECT_EQ(bits(s.dt), bits(st.dt));
