@@ -62,6 +62,12 @@ class Simulation {
 
   // One KDK step of size dt (the caller picks dt); exposed for tests.
   void step(double dt);
+  // One block step (time.individual_steps) to the next synchronisation point, in the
+  // current segment of the integer time line (begun to `segment_end` if none is open);
+  // returns the number of particles updated.  run() drives it; exposed for tests.
+  std::size_t block_step();
+  const BlockTimeline& timeline() const { return timeline_; }
+  void begin_segment(double segment_end) { timeline_.begin(time_, segment_end); }
   // Tree, density, switches, gravity and forces at the current positions.  Returns the
   // reordering the tree applied to the particles (empty: none), for arrays held outside p.
   std::vector<std::size_t> compute_forces(double dt_prev);
@@ -112,8 +118,6 @@ class Simulation {
   // One global KDK step: dt_next_ shortened to land on the next output time; time step
   // collapse below dt_min is a RunFailure.  Computes dt_next_ for the step after.
   void global_step(double dt_min);
-  // One block step (to the next synchronisation point); returns the number of particles updated.
-  std::size_t block_step();
   // The next time every particle must be synchronised at (output times, time.end).
   double next_sync_target() const;
 

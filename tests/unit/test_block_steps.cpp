@@ -1,0 +1,301 @@
+// Block (individual) time steps: the integer time line, the limiter and wake-up, and whole
+// runs that must conserve, agree with the global step, be independent of the thread count
+// and restart bitwise from any synchronisation point; and time.individual_steps = false
+// must reproduce the global-step integrator of before block steps, bit for bit.
+#include <gtest/gtest.h>
+#include <omp.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "ics/initial_conditions.hpp"
+#include "integrate/block_steps.hpp"
+#include "integrate/simulation.hpp"
+#include "io/snapshot.hpp"
+
+using namespace emden;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string emden_bin() {
+  const char* b = std::getenv("EMDEN_BIN");
+  return b ? b : "bin/emden";
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+class TempDir {
+ public:
+  TempDir() {
+    char tmpl[] = "/tmp/emden_block_XXXXXX";
+    dir_ = mkdtemp(tmpl);
+  }
+  ~TempDir() { fs::remove_all(dir_); }
+  std::string operator/(const std::string& name) const { return dir_ + "/" + name; }
+  const std::string& str() const { return dir_; }
+
+ private:
+  std::string dir_;
+};
+
+int run_emden(const std::string& args, const std::string& err_file) {
+  const std::string cmd = emden_bin() + " " + args + " >/dev/null 2>" + err_file;
+  const int raw = std::system(cmd.c_str());
+  return WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+}
+
+// Columns of energy.txt (rows after the header).
+std::vector<std::vector<double>> energy_rows(const std::string& file) {
+  std::ifstream in(file);
+  std::string line;
+  std::vector<std::vector<double>> rows;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ss(line);
+    std::vector<double> r;
+    double x;
+    while (ss >> x) r.push_back(x);
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+Params evrard_params(int n, bool individual) {
+  Params p;
+  p.set("ic.generator", std::string("evrard"));
+  p.set("ic.particles", std::int64_t(n));
+  p.set("eos.gamma", 5.0 / 3.0);
+  p.set("gravity.enabled", true);
+  p.set("time.end", 0.6);
+  p.set("time.individual_steps", individual);
+  return p;
+}
+
+// Every array of two particle sets has the same bits.
+void expect_same_bits(const Particles& a, const Particles& b) {
+  ASSERT_EQ(a.size(), b.size());
+  std::vector<std::string> differ;
+  a.for_each_field([&](const char* name, const auto& x) {
+    b.for_each_field([&](const char* name_b, const auto& y) {
+      if constexpr (std::is_same_v<decltype(x), decltype(y)>) {
+        if (std::strcmp(name, name_b) == 0 &&
+            std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) != 0)
+          differ.push_back(name);
+      }
+    });
+  });
+  EXPECT_TRUE(differ.empty()) << "fields differ: " << ::testing::PrintToString(differ);
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------ the integer time line
+
+TEST(BlockTimeline, BinsArePowersOfTwoWithinTheAllowedStep) {
+  BlockTimeline tl;
+  tl.begin(0.3, 0.4);
+  const double tick = tl.tick();
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  for (int k = 0; k < 2000; ++k) {
+    const double dt = tick * std::pow(2.0, 55.0 * U(rng) - 2.0);
+    const int b = tl.bin_for(dt);
+    if (dt < tick) {
+      EXPECT_EQ(b, -1);
+      continue;
+    }
+    ASSERT_GE(b, 0);
+    ASSERT_LE(b, BlockTimeline::kMaxBin);
+    EXPECT_LE(std::ldexp(tick, b), dt) << dt;
+    if (b < BlockTimeline::kMaxBin) {
+      EXPECT_GT(std::ldexp(tick, b + 1), dt) << dt;
+    }
+  }
+  EXPECT_EQ(tl.bin_for(1e300), BlockTimeline::kMaxBin);
+  // The segment's end is its end time exactly, whatever the rounding of t0 + (t1 - t0).
+  EXPECT_EQ(tl.time_of(BlockTimeline::kSpan), 0.4);
+  EXPECT_EQ(tl.time_of(0), 0.3);
+}
+
+TEST(BlockTimeline, AStepStartsOnlyOnAMultipleOfItself) {
+  EXPECT_EQ(BlockTimeline::aligned_bin(0), BlockTimeline::kMaxBin);
+  EXPECT_EQ(BlockTimeline::aligned_bin(1), 0);
+  EXPECT_EQ(BlockTimeline::aligned_bin(12), 2);
+  EXPECT_EQ(BlockTimeline::aligned_bin(std::int64_t(5) << 30), 30);
+  for (std::int64_t k = 1; k < 5000; ++k) {
+    const int b = BlockTimeline::aligned_bin(k);
+    EXPECT_EQ(k % (std::int64_t(1) << b), 0);
+    EXPECT_NE(k % (std::int64_t(1) << (b + 1)), 0);
+  }
+}
+
+// ------------------------------------------------------------------ the limiter
+
+namespace {
+// After a block step: every inactive neighbour j of a particle i updated in it (pairs as in
+// the force loop: r < zeta max(h_i, h_j)) ends its step within 2^(bin_i + levels) ticks.
+// Returns the number of violating pairs.
+std::size_t limiter_violations(const Simulation& sim, int levels) {
+  const Particles& p = sim.particles();
+  const std::int64_t ti = sim.timeline().ti;
+  const double zeta = sim.kernel().support();
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.ti_end[i] != ti) continue;
+    for (std::size_t j = 0; j < p.size(); ++j) {
+      if (p.ti_end[j] == ti) continue;
+      const double r = norm(sim.box().separation(p.pos[i], p.pos[j]));
+      if (r >= zeta * std::max(p.h[i], p.h[j])) continue;
+      if (p.ti_end[j] - ti > (std::int64_t(1) << (p.time_bin[i] + levels))) ++bad;
+    }
+  }
+  return bad;
+}
+
+Params sedov_params(double limiter) {
+  Params p;
+  p.set("ic.generator", std::string("sedov"));
+  p.set("ic.particles", std::int64_t(4096));
+  p.set("time.end", 0.05);
+  p.set("time.limiter_factor", limiter);
+  return p;
+}
+}  // namespace
+
+TEST(BlockLimiter, BlastWakesUpItsColdNeighbours) {
+  // A Sedov blast: the hot centre takes steps thousands of times shorter than the cold
+  // gas around it.  With the limiter every cold neighbour of an updated particle is woken
+  // up to within 4x that particle's step; without it, many are not (so the check bites).
+  auto violations = [](double limiter, int levels) {
+    Params params = sedov_params(limiter);
+    Simulation sim(params);
+    sim.start(make_initial_conditions(params));
+    std::size_t bad = 0;
+    for (int s = 0; s < 40; ++s) {
+      if (!sim.timeline().open) sim.begin_segment(params.get_double("time.end"));
+      sim.block_step();
+      if (!sim.timeline().open) break;
+      bad += limiter_violations(sim, levels);
+    }
+    return bad;
+  };
+  EXPECT_EQ(violations(4.0, 2), 0u);
+  EXPECT_GT(violations(0.0, 2), 100u);
+}
+
+// ------------------------------------------------------------------ whole runs
+
+TEST(BlockSteps, ThreadCountIndependentBitForBit) {
+  auto run = [](int threads) {
+    omp_set_num_threads(threads);
+    Params params = evrard_params(1500, true);
+    Simulation sim(params);
+    sim.start(make_initial_conditions(params));
+    for (int s = 0; s < 40; ++s) {
+      if (!sim.timeline().open) sim.begin_segment(0.6);
+      sim.block_step();
+    }
+    return sim.particles();
+  };
+  const Particles a = run(1), b = run(2);
+  omp_set_num_threads(2);
+  expect_same_bits(a, b);
+}
+
+TEST(BlockSteps, EvrardConservesEnergyAndAgreesWithTheGlobalStep) {
+  // Evrard collapse, N = 2000, to t = 0.6 (into the collapse).  Block steps update each
+  // particle on its own criteria: far fewer updates, energy conserved within 1e-3 of
+  // |E_tot| (the time-integration error of the long steps of the envelope; 5e-4
+  // measured), and the energies within 0.005 |E_pot| of the global-step run's.
+  TempDir tmp;
+  const std::string common = "run params/evrard.toml --set ic.particles=2000 --set time.end=0.6 --set run.threads=2";
+  ASSERT_EQ(run_emden(common + " --set output.dir='\"" + (tmp / "block") + "\"'", tmp / "e1"), 0) << slurp(tmp / "e1");
+  ASSERT_EQ(run_emden(common + " --set time.individual_steps=false --set output.dir='\"" + (tmp / "global") + "\"'",
+                      tmp / "e2"),
+            0)
+      << slurp(tmp / "e2");
+  const auto b = energy_rows(tmp / "block/energy.txt"), g = energy_rows(tmp / "global/energy.txt");
+  ASSERT_GE(b.size(), 3u);
+  const std::vector<double>& b1 = b.back();
+  const std::vector<double>& g1 = g.back();
+  ASSERT_EQ(b1[0], 0.6);
+  ASSERT_EQ(g1[0], 0.6);
+  double max_err = 0;
+  for (const auto& r : b) max_err = std::max(max_err, std::abs(r[13]));
+  EXPECT_LT(max_err, 1e-3);
+  EXPECT_GT(max_err, 0.0);
+  const double epot = std::abs(g1[5]);
+  for (int c : {3, 4, 5}) EXPECT_LT(std::abs(b1[c] - g1[c]), 0.005 * epot) << "column " << c;
+  // Updates: the summaries' particle_updates.
+  auto updates = [](const std::string& summary) {
+    const std::string s = slurp(summary);
+    const auto k = s.find("\"particle_updates\": ");
+    return std::atof(s.c_str() + k + 20);
+  };
+  EXPECT_LT(updates(tmp / "block/summary.json"), 0.6 * updates(tmp / "global/summary.json"));
+}
+
+TEST(BlockSteps, RestartFromBetweenSynchronisationPointsIsBitwise) {
+  // time.max_steps stops the run between two synchronisation points of all particles (its
+  // restart file holds a half-finished segment); continuing it must give the same bits as
+  // the run that never stopped.
+  TempDir tmp;
+  const std::string common =
+      "run params/evrard.toml --set ic.particles=1200 --set time.end=0.3 --set run.threads=2 "
+      "--set output.snapshot_interval=0.15";
+  ASSERT_EQ(run_emden(common + " --set output.dir='\"" + (tmp / "whole") + "\"'", tmp / "e1"), 0) << slurp(tmp / "e1");
+  ASSERT_EQ(run_emden(common + " --set time.max_steps=7 --set output.dir='\"" + (tmp / "split") + "\"'", tmp / "e2"),
+            0)
+      << slurp(tmp / "e2");
+  {
+    Particles p;
+    SnapshotMeta m;
+    RestartState st;
+    read_restart(tmp / "split/restart_0000.hdf5", p, m, st);
+    ASSERT_EQ(st.counters.at("block_open"), 1) << "the stop should fall inside a segment";
+    EXPECT_GT(st.counters.at("block_ti"), 0);
+  }
+  ASSERT_EQ(run_emden(common + " --restart " + (tmp / "split/restart_0000.hdf5"), tmp / "e3"), 0) << slurp(tmp / "e3");
+  EXPECT_EQ(slurp(tmp / "whole/energy.txt"), slurp(tmp / "split/energy.txt"));
+  for (const char* snap : {"snapshot_0001.hdf5", "snapshot_0002.hdf5"}) {
+    InitialConditions x = read_initial_conditions(tmp / ("whole/" + std::string(snap)));
+    InitialConditions y = read_initial_conditions(tmp / ("split/" + std::string(snap)));
+    EXPECT_EQ(x.time, y.time);
+    expect_same_bits(x.particles, y.particles);
+  }
+}
+
+TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
+  // tests/reference/global_steps/commands.sh: energy.txt of four runs made before block
+  // steps existed (commit 5528142).  time.individual_steps = false must give the same bytes.
+  TempDir tmp;
+  const std::string ref = "tests/reference/global_steps/";
+  ASSERT_TRUE(fs::exists(ref + "sod.energy.txt")) << "run from the repository root";
+  const std::vector<std::pair<std::string, std::string>> runs = {
+      {"sod", "params/sod.toml --set ic.spacing=0.03125 --set time.end=0.05"},
+      {"evr", "params/evrard.toml --set ic.particles=2000 --set time.end=0.6"},
+      {"sed", "params/sedov.toml --set ic.particles=3000 --set time.end=0.01 --set viscosity.switch='\"morris_monaghan\"'"},
+      {"cloud", "params/turbulent_cloud.toml --set ic.particles=2000 --set time.end=0.02"},
+  };
+  for (const auto& [name, args] : runs) {
+    const std::string out = tmp / name;
+    ASSERT_EQ(run_emden("run " + args + " --set run.threads=2 --set time.individual_steps=false --set output.dir='\"" +
+                            out + "\"'",
+                        tmp / "err"),
+              0)
+        << slurp(tmp / "err");
+    EXPECT_EQ(slurp(out + "/energy.txt"), slurp(ref + name + ".energy.txt")) << name;
+  }
+}
