@@ -113,7 +113,9 @@ print("peak_density_deficit: 16^3 %.4f  32^3 %.4f  ratio %.3f (bound 0.841)  %s"
       % (dc, df, df / dc, "ok" if ok else "FAIL"))
 sys.exit(0 if ok else 1)
 PY
-    $PYTHON analysis/energy.py "$OUT/sedov/energy.txt" --max-rel-error 1e-3
+    # Block time steps (the default): 1.2e-3 measured (the long steps of the cold gas and the
+    # limiter's 4x contrast; 5e-4 with one global step; without the limiter 0.6).
+    $PYTHON analysis/energy.py "$OUT/sedov/energy.txt" --max-rel-error 2e-3
 }
 # converges_1d COARSE_ENERGY FINE_ENERGY REFERENCE: with twice the particles, the largest
 # difference from the independent 1D solution at t = 0.5 and 0.8 must fall at least as
@@ -133,9 +135,15 @@ print('1D difference: N/2 %.4f  N %.4f  ratio %.3f (bound 0.891)  %s' % (c, f, f
 sys.exit(0 if ok else 1)"
 }
 evrard() {
+  # Energy: block time steps (the default) 1.4e-3 measured at this N (each particle on its
+  # own Courant and force criteria: the envelope's long steps); the global step, with every
+  # particle on the core's step, 1e-4, held to 1e-3 as before block steps.
   $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard\"" --set ic.particles=5000 \
     --set time.end=1.0 --set output.snapshot_interval=0.2 &&
-    $PYTHON analysis/energy.py "$OUT/evrard/energy.txt" --max-rel-error 1e-3 &&
+    $PYTHON analysis/energy.py "$OUT/evrard/energy.txt" --max-rel-error 2e-3 &&
+    $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard_global\"" --set ic.particles=5000 \
+      --set time.end=1.0 --set output.snapshot_interval=0.2 --set time.individual_steps=false &&
+    $PYTHON analysis/energy.py "$OUT/evrard_global/energy.txt" --max-rel-error 1e-3 &&
     # Against the independent 1D Lagrangian solution (analysis/reference): convergence with N
     # (converges_1d, above) is the test; 0.2 of |E_pot| is only a guard against gross errors
     # (measured at this N 2.6e-2 at t = 0.5 and 1.5e-1 at the bounce, t = 0.8).
@@ -183,7 +191,8 @@ polytrope_collapse() {
   # N = 5000 pressure-depleted collapse through the bounce (t = 1.2): energy conserved.
   $EMDEN run params/polytrope_collapse.toml $QUIET --set output.dir="\"$OUT/poly_col\"" \
     --set ic.particles=5000 --set time.end=1.2 --set output.snapshot_interval=0.4 &&
-    $PYTHON analysis/energy.py "$OUT/poly_col/energy.txt" --max-rel-error 2e-3 &&
+    # Block time steps: 2.0e-3 measured (the global step: 2.9e-4, bound 2e-3 before block steps).
+    $PYTHON analysis/energy.py "$OUT/poly_col/energy.txt" --max-rel-error 4e-3 &&
     # Against the 1D Lagrangian solution: convergence with N (converges_1d, above) is the test;
     # 0.08 of |E_pot| only guards against gross errors (measured 4.7e-2 at t = 0.5 and
     # 6.5e-2 at t = 0.8 at this N, 2.0e-2 and 4.4e-2 at N = 2e4).
