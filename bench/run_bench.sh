@@ -34,6 +34,9 @@ for t in 1 2; do
 done
 rm -rf "$d"
 echo
+echo "== whole run to t = 0.8: block time steps against the global step (BENCH_BLOCK_N, default 2e4)"
+${PYTHON:-/usr/bin/python3} bench/block_vs_global.py
+echo
 echo "== whole run scaling: Evrard collapse, µs per particle update vs N and threads (bench/results.json)"
 echo "   (BENCH_1E6=1 adds N = 10^6; BENCH_STEPS, BENCH_SCALING_N, BENCH_THREADS)"
 ${PYTHON:-/usr/bin/python3} bench/scaling.py

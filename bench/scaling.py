@@ -45,7 +45,6 @@ def run_one(n, threads, steps, outdir):
     with open(os.path.join(outdir, "summary.json")) as f:
         s = json.load(f)
     n_real = s["particles"]
-    evals = s["steps"] + 1  # the forces of the initial state, then one evaluation per step
     rec = {
         "N": n_real,
         "threads": s["threads"],
@@ -54,9 +53,9 @@ def run_one(n, threads, steps, outdir):
         "process_s": elapsed,
         "particle_updates": s["particle_updates"],
         "us_per_update": 1e6 * s["wall_s"] / s["particle_updates"],
-        "force_evaluations": evals,
-        "phase_us_per_particle_per_evaluation": {
-            k: 1e6 * s["phases"].get(k, 0.0) / (n_real * evals) for k in PHASES},
+        # per particle update: with block time steps an evaluation updates only some particles
+        "phase_us_per_update": {
+            k: 1e6 * s["phases"].get(k, 0.0) / s["particle_updates"] for k in PHASES},
         "peak_rss_bytes": ru.ru_maxrss * 1024,
         "peak_rss_bytes_per_particle": ru.ru_maxrss * 1024 / n_real,
         "user_cpu_s": ru.ru_utime,
@@ -79,7 +78,7 @@ def main():
           % (steps, os.environ.get("OMP_WAIT_POLICY", "PASSIVE"), os.cpu_count()))
     print()
     print("| N | threads | µs / particle update | tree | density | gravity | forces "
-          "(µs / particle / evaluation) | peak RSS / particle [B] | speed-up |")
+          "(µs / particle update) | peak RSS / particle [B] | speed-up |")
     print("|---|---|---|---|---|---|---|---|---|")
     for n in sizes:
         base = None
@@ -89,7 +88,7 @@ def main():
             runs.append(rec)
             if base is None:
                 base = rec["us_per_update"]
-            ph = rec["phase_us_per_particle_per_evaluation"]
+            ph = rec["phase_us_per_update"]
             print("| %d | %d | %.3f | %.3f | %.3f | %.3f | %.3f | %.0f | %.2f |" % (
                 rec["N"], t, rec["us_per_update"], ph["tree"], ph["density"], ph["gravity"],
                 ph["forces"], rec["peak_rss_bytes_per_particle"], base / rec["us_per_update"]))
