@@ -11,6 +11,9 @@ measures nothing.  Instead, from the run's snapshots (RUN_DIR/snapshot_NNNN.hdf5
 2. the velocity power spectrum at t = 0: the mass-weighted velocity deposited (cloud in
    cell) on a --grid^3 mesh over the cube [-R, R]^3 in which the field was generated,
    P(k) = <|v_k|^2> in shells, and its log-log slope over 2 <= k L / 2 pi <= grid / 4
+   (default grid: the multiple of 8, 16 to 64, at or above (6 N / pi)^(1/3), about one
+   cell per particle inside the sphere: a finer mesh is mostly empty cells, whose
+   discreteness noise flattens the spectrum, -3.37 instead of -3.62 at N = 2000)
    against the imposed -ic.turb_slope (|difference| <= --max-slope-error, 0.6: particle
    noise and the sphere's window flatten and steepen it at the two ends);
 3. the rms Mach number v_rms / c_s against time (c_s^2 = mass-weighted P / rho, the
@@ -85,7 +88,8 @@ def main(argv):
     p = es.ArgParser(prog="cloud.py", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir", help="run folder with snapshot_NNNN.hdf5")
-    p.add_argument("--grid", type=int, default=32, help="power-spectrum mesh cells per side (32)")
+    p.add_argument("--grid", type=int, default=0,
+                   help="power-spectrum mesh cells per side (0: from N, about one cell per particle)")
     p.add_argument("--max-virial-error", type=es.nonneg_float, default=0.05,
                    help="bound on |E_kin/|E_pot| / ic.virial_ratio - 1| at t = 0 (0.05)")
     p.add_argument("--max-slope-error", type=es.nonneg_float, default=0.6,
@@ -93,7 +97,7 @@ def main(argv):
     p.add_argument("--out", help="PNG (default RUN_DIR/cloud.png)")
     p.add_argument("--no-plot", action="store_true", help="print the figures only, no PNG")
     a = p.parse_args(argv)
-    if a.grid < 8:
+    if a.grid != 0 and a.grid < 8:
         p.error("--grid must be at least 8")
     paths = sorted(glob.glob(os.path.join(a.run_dir, "snapshot_*.hdf5")))
     if not paths:
@@ -112,6 +116,8 @@ def main(argv):
     vals = np.array([quantities(s) for s in snaps])
     ratio = vals[:, 0] / np.abs(vals[:, 1])
     mach = vals[:, 2]
+    if a.grid == 0:
+        a.grid = int(min(64, max(16, 8 * np.ceil((6.0 * s0["n"] / np.pi) ** (1.0 / 3.0) / 8.0))))
     com0 = np.average(s0["pos"], axis=0, weights=s0["mass"])
     v = cic_velocity(s0["pos"] - com0, s0["vel"], s0["mass"], -R, 2.0 * R, a.grid)
     k, pk = power_spectrum(v, a.grid)
