@@ -348,12 +348,14 @@ void Simulation::write_snapshot_file(const std::string& path) const {
 
 void Simulation::write_snapshot_numbered() {
   PhaseTimer t(phase_s_, "io");
+  hydro_->release_buffers();
   write_snapshot_file(numbered(out_dir_, "snapshot", snapshot_index_));
   ++snapshot_index_;
 }
 
 void Simulation::write_checkpoint() {
   PhaseTimer t(phase_s_, "io");
+  hydro_->release_buffers();
   RestartState st;
   st.time = time_;
   st.dt = dt_next_;

@@ -79,6 +79,21 @@ struct CandidateBlock {
   }
 };
 
+// Bounding box of a group's active particles (block steps: the candidate search need not
+// cover the inactive ones).
+inline void active_bounds(const Particles& p, const ActiveSet& act, const TreeNode& group, Vec3& lo, Vec3& hi) {
+  const double inf = std::numeric_limits<double>::infinity();
+  lo = Vec3(inf, inf, inf);
+  hi = Vec3(-inf, -inf, -inf);
+  for (int i = group.begin; i < group.begin + group.count; ++i) {
+    if (!act.active[i]) continue;
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(lo[k], p.pos[i][k]);
+      hi[k] = std::max(hi[k], p.pos[i][k]);
+    }
+  }
+}
+
 // Sums over neighbours of one particle at trial smoothing length h.
 struct DensitySums {
   double rho = 0, drho_dh = 0, divv = 0, dphidh = 0;
@@ -128,10 +143,12 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
           if (act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
         if (group_r == 0.0) continue;  // no active particle in this group
       }
+      Vec3 gmin = group.bmin, gmax = group.bmax;
+      if (act) active_bounds(p, *act, group, gmin, gmax);
       // Margin so that most h updates stay inside the candidate radius.
       group_r *= 1.2;
       group_cand.clear();
-      tree.candidates(group.bmin, group.bmax, group_r, false, group_cand);
+      tree.candidates(gmin, gmax, group_r, false, group_cand);
       group_block.fill(group_cand, p);
 
       for (int i = group.begin; i < group.begin + group.count; ++i) {
@@ -339,8 +356,10 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act) const
       for (int i = group.begin; i < group.begin + group.count; ++i)
         if (!act || act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
       if (group_r == 0.0) continue;  // no active particle in this group
+      Vec3 gmin = group.bmin, gmax = group.bmax;
+      if (act) active_bounds(p, *act, group, gmin, gmax);
       cand.clear();
-      tree.candidates(group.bmin, group.bmax, group_r, true, cand);
+      tree.candidates(gmin, gmax, group_r, true, cand);
       block.fill(cand, p);
       support2.resize(cand.size());
       for (std::size_t k = 0; k < cand.size(); ++k) support2[k] = zeta * zeta * rec[cand[k]].h * rec[cand[k]].h;

@@ -109,6 +109,12 @@ class Hydro {
   // With an ActiveSet: its active particles, each with its own step.
   void update_viscosity_switch(Particles& p, double dt, const ActiveSet* act = nullptr) const;
 
+  // Frees the buffers kept between calls (before writing files: lower peak memory).
+  void release_buffers() const {
+    records_.clear();
+    records_.shrink_to_fit();
+  }
+
   const HydroSettings& settings() const { return s_; }
   const Kernel& kernel() const { return kernel_; }
   const EquationOfState& eos() const { return eos_; }

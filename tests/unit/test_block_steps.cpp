@@ -267,6 +267,14 @@ TEST(BlockSteps, RestartFromBetweenSynchronisationPointsIsBitwise) {
     ASSERT_EQ(st.counters.at("block_open"), 1) << "the stop should fall inside a segment";
     EXPECT_GT(st.counters.at("block_ti"), 0);
   }
+  // Output times inside the half-finished segment cannot be honoured: refused, nothing touched.
+  const std::string before = slurp(tmp / "split/energy.txt");
+  EXPECT_EQ(run_emden(common + " --set output.snapshot_interval=0.01 --restart " + (tmp / "split/restart_0000.hdf5"),
+                      tmp / "e4"),
+            2)
+      << slurp(tmp / "e4");
+  EXPECT_NE(slurp(tmp / "e4").find("between synchronisation points"), std::string::npos) << slurp(tmp / "e4");
+  EXPECT_EQ(slurp(tmp / "split/energy.txt"), before);
   ASSERT_EQ(run_emden(common + " --restart " + (tmp / "split/restart_0000.hdf5"), tmp / "e3"), 0) << slurp(tmp / "e3");
   EXPECT_EQ(slurp(tmp / "whole/energy.txt"), slurp(tmp / "split/energy.txt"));
   for (const char* snap : {"snapshot_0001.hdf5", "snapshot_0002.hdf5"}) {
