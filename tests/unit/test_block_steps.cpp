@@ -307,3 +307,63 @@ TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
     EXPECT_EQ(slurp(out + "/energy.txt"), slurp(ref + name + ".energy.txt")) << name;
   }
 }
+
+TEST(BlockSteps, StirredPeriodicBoxStaysConsistentBetweenTreeRebuilds) {
+  // A periodic box with supersonic random velocities: particles cross the boundary
+  // between tree rebuilds (refits keep the unwrapped positions).  The run must keep every
+  // neighbour (density equal to a fresh brute-force sum), conserve momentum to the level of
+  // the time-asymmetric kicks, and dissipate kinetic energy.
+  Params params;
+  params.set("ic.generator", std::string("uniform"));
+  params.set("ic.particles", std::int64_t(1728));
+  params.set("ic.lattice", std::string("cubic"));
+  params.set("ic.pressure", 1.0);
+  params.set("eos.gamma", 5.0 / 3.0);
+  params.set("time.end", 1.0);
+  Simulation sim(params);
+  InitialConditions ic = make_initial_conditions(params);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> U(-1, 1);
+  for (std::size_t i = 0; i < ic.particles.size(); ++i) {
+    ic.particles.vel[i] = 2.0 * Vec3(U(rng), U(rng), U(rng));
+    ic.particles.u[i] *= 1.0 + 0.5 * U(rng);
+  }
+  sim.start(std::move(ic));
+  const Energies e0 = sim.energies();
+  double pscale = 0;
+  for (std::size_t i = 0; i < sim.particles().size(); ++i) pscale += sim.particles().mass[i] * norm(sim.particles().vel[i]);
+  bool crossed = false;
+  for (int s = 0; s < 80; ++s) {
+    if (!sim.timeline().open) sim.begin_segment(1.0);
+    sim.block_step();
+    const Box& box = sim.box();
+    for (const Vec3& x : sim.particles().pos)
+      for (int k = 0; k < 3; ++k) crossed = crossed || x[k] < box.lo[k] || x[k] >= box.hi[k];
+  }
+  EXPECT_TRUE(crossed) << "no particle left the box between rebuilds: the check is idle";
+  // Density of the particles just updated against brute force over minimum images.
+  const Particles& p = sim.particles();
+  const double zeta = sim.kernel().support();
+  int checked = 0;
+  for (std::size_t i = 0; i < p.size() && checked < 40; ++i) {
+    if (p.ti_end[i] != sim.timeline().ti) continue;
+    double rho = 0;
+    for (std::size_t j = 0; j < p.size(); ++j) {
+      const double r = norm(sim.box().separation(p.pos[i], p.pos[j]));
+      if (r < zeta * p.h[i]) rho += p.mass[j] * sim.kernel().w(r / p.h[i]) / (p.h[i] * p.h[i] * p.h[i]);
+    }
+    EXPECT_NEAR(rho, p.rho[i], 1e-12 * rho) << i;
+    ++checked;
+  }
+  EXPECT_GT(checked, 0);
+  // Block steps kick the two members of a pair at different times: momentum is conserved
+  // to the time-integration error, not to round-off (round-off with one global step).
+  Energies e1 = sim.energies();
+  if (sim.timeline().open) {  // energies need every particle at one time: finish the segment
+    while (sim.timeline().open) sim.block_step();
+    e1 = sim.energies();
+  }
+  EXPECT_LT(norm(e1.momentum - e0.momentum) / pscale, 1e-4);  // 1.2e-5 measured
+  std::printf("momentum change / sum m abs(v): %.3e\n", norm(e1.momentum - e0.momentum) / pscale);
+  EXPECT_LT(e1.kin, 0.9 * e0.kin);
+}
