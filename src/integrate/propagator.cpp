@@ -221,6 +221,15 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   rep.time = t1;
   rep.dt_min_step = std::ldexp(tl.tick(), min_bin);
 
+  // v and u of particle i predicted to time t from its step's half-step values (the
+  // accelerations of its step's start act from the middle of its step).
+  auto predict = [&](long i, double t) {
+    const double tb = tl.time_of(p.ti_begin[i]), te = tl.time_of(p.ti_end[i]);
+    const double since_mid = t - (tb + 0.5 * (te - tb));
+    p.vel[i] = p.vel_half[i] + since_mid * p.acc[i];
+    if (evolve_u) p.u[i] = p.u_half[i] + since_mid * p.dudt[i];
+  };
+
   // ---- 3. drift every particle to t1: positions with the half-step velocity (exact
   // leapfrog for each particle's own step); velocities and u predicted to t1 with the
   // accelerations of the step's start; for particles not updated at t1 also h and rho
@@ -230,10 +239,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
 #pragma omp parallel for schedule(static)
     for (long i = 0; i < nl; ++i) {
       p.pos[i] += dts * p.vel_half[i];
-      const double tb = tl.time_of(p.ti_begin[i]), te = tl.time_of(p.ti_end[i]);
-      const double since_mid = t1 - (tb + 0.5 * (te - tb));
-      p.vel[i] = p.vel_half[i] + since_mid * p.acc[i];
-      if (evolve_u) p.u[i] = p.u_half[i] + since_mid * p.dudt[i];
+      predict(i, t1);
       if (p.h[i] > 0) p.h[i] *= std::min(1.25, std::max(0.8, std::exp(dts * p.divv[i] / 3.0)));
       if (p.ti_end[i] != ti1) {
         p.rho[i] *= std::exp(-dts * p.divv[i]);
@@ -306,9 +312,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
       else rep.energy_lost += p.mass[i] * p.dudt[i] * shorten;
       p.ti_end[i] = end;
       p.time_bin[i] = w;
-      const double since_mid = t1 - (tb + 0.5 * (tl.time_of(end) - tb));
-      p.vel[i] = p.vel_half[i] + since_mid * p.acc[i];
-      if (evolve_u) p.u[i] = p.u_half[i] + since_mid * p.dudt[i];
+      predict(static_cast<long>(i), t1);
     }
   }
 

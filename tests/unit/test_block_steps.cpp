@@ -18,23 +18,16 @@
 #include "integrate/block_steps.hpp"
 #include "integrate/simulation.hpp"
 #include "io/snapshot.hpp"
+#include "test_files.hpp"
 
 using namespace emden;
 namespace fs = std::filesystem;
 
 namespace {
 
-std::string emden_bin() {
-  const char* b = std::getenv("EMDEN_BIN");
-  return b ? b : "bin/emden";
-}
+using emden_test::emden_bin;
+using emden_test::slurp;
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 class TempDir {
  public:

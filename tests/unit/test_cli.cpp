@@ -11,20 +11,19 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include "test_files.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
+
+using emden_test::emden_bin;
 
 struct Result {
   int status = -1;
   std::string err;
 };
 
-std::string emden_bin() {
-  const char* b = std::getenv("EMDEN_BIN");
-  return b ? b : "bin/emden";
-}
 
 class CLI : public ::testing::Test {
  protected:

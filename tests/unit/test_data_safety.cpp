@@ -25,22 +25,15 @@
 #include "io/run_folder.hpp"
 #include "io/snapshot.hpp"
 #include "util/errors.hpp"
+#include "test_files.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-std::string emden_bin() {
-  const char* b = std::getenv("EMDEN_BIN");
-  return b ? b : "bin/emden";
-}
+using emden_test::emden_bin;
+using emden_test::slurp;
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 // Every file of a folder with its contents, to show that nothing was touched.
 std::map<std::string, std::string> folder_contents(const std::string& dir) {

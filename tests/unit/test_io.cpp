@@ -20,10 +20,13 @@
 
 #include "io/snapshot.hpp"
 #include "util/params.hpp"
+#include "test_files.hpp"
 
 using namespace emden;
 
 namespace {
+
+using emden_test::slurp;
 
 // ------------------------------------------------------------------ fixtures and helpers
 
@@ -48,10 +51,6 @@ class TempDir {
 
 bool exists(const std::string& path) { return std::filesystem::exists(path); }
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
 
 template <class T>
 bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {

@@ -22,10 +22,13 @@
 
 #include "io/snapshot.hpp"
 #include "io/xdmf.hpp"
+#include "test_files.hpp"
 
 using namespace emden;
 
 namespace {
+
+using emden_test::slurp;
 
 namespace fs = std::filesystem;
 
@@ -44,10 +47,6 @@ struct TmpDir {
   }
 };
 
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
 
 // ---------------------------------------------------------------- a strict XML parser
 
