@@ -19,6 +19,13 @@ std::string negative_u_report(const Particles& p, const std::vector<std::size_t>
   return msg.str();
 }
 
+void throw_if_negative_u(const Particles& p) {
+  std::vector<std::size_t> neg;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (p.u[i] < 0) neg.push_back(i);
+  if (!neg.empty()) throw RunFailure(negative_u_report(p, neg));
+}
+
 void Propagator::check_support_fits_box(const Domain& d) const {
   // The minimum-image convention counts each neighbour once only while the kernel
   // support is below half the box side.
@@ -104,12 +111,7 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
     }
   }
   // A predicted u below zero would give a negative pressure in the force loop.
-  if (evolve_u) {
-    std::vector<std::size_t> neg;
-    for (std::size_t i = 0; i < n; ++i)
-      if (p.u[i] < 0) neg.push_back(i);
-    if (!neg.empty()) throw RunFailure(negative_u_report(p, neg));
-  }
+  if (evolve_u) throw_if_negative_u(p);
   // The sync reorders the particles: apply the same order to the half-step values.
   const std::vector<std::size_t> order = forces(d, dt, stats);
   if (!order.empty()) {
@@ -253,12 +255,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
       }
     }
   }
-  if (evolve_u) {
-    std::vector<std::size_t> neg;
-    for (std::size_t i = 0; i < n; ++i)
-      if (p.u[i] < 0) neg.push_back(i);
-    if (!neg.empty()) throw RunFailure(negative_u_report(p, neg));
-  }
+  if (evolve_u) throw_if_negative_u(p);
   tl.ti = ti1;
 
   // ---- 4. the tree: rebuilt (Morton re-sort) or refitted to the drifted particles
@@ -319,7 +316,6 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   // ---- 7. close the active particles' steps: second half kick with the new forces, and
   // the longest step the criteria and the limiter allow for the next one.
   const double tick = tl.tick();
-  std::vector<std::size_t> neg;
 #pragma omp parallel for schedule(static)
   for (long i = 0; i < nl; ++i) {
     if (!active[i]) continue;
@@ -338,12 +334,11 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
     }
     p.dt_allowed[i] = dt;
   }
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!active[i]) continue;
-    if (!evolve_u) rep.energy_lost += p.mass[i] * p.dudt[i] * 0.5 * dt_own[i];
-    else if (p.u[i] < 0) neg.push_back(i);
-  }
-  if (!neg.empty()) throw RunFailure(negative_u_report(p, neg));
+  // (A negative final u is reported by Simulation's check after every step, as for the
+  // global step.)
+  if (!evolve_u)
+    for (std::size_t i = 0; i < n; ++i)
+      if (active[i]) rep.energy_lost += p.mass[i] * p.dudt[i] * 0.5 * dt_own[i];
 
   // ---- 8. the end of the segment: every particle is synchronised there
   if (ti1 == BlockTimeline::kSpan) {

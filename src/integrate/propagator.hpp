@@ -22,6 +22,8 @@ namespace emden {
 
 // "negative internal energy in N particles ... first IDs: ..." for the particles `neg`.
 std::string negative_u_report(const Particles& p, const std::vector<std::size_t>& neg);
+// RunFailure with that report if any particle has u < 0.
+void throw_if_negative_u(const Particles& p);
 
 class Propagator {
  public:

@@ -171,11 +171,15 @@ void Simulation::init_block_steps() {
   timeline_ = BlockTimeline();
 }
 
-double Simulation::next_sync_target() const {
+double Simulation::next_output_time() const {
   double target = std::min(next_snapshot_, t_end_);
   if (std::isfinite(next_checkpoint_)) target = std::min(target, next_checkpoint_);
-  if (params_.get_double("output.energy_interval") > 0) target = std::min(target, next_energy_);
   return target;
+}
+
+double Simulation::next_sync_target() const {
+  const double target = next_output_time();
+  return params_.get_double("output.energy_interval") > 0 ? std::min(target, next_energy_) : target;
 }
 
 std::size_t Simulation::block_step() {
@@ -646,8 +650,7 @@ void Simulation::prepare_output_folder() {
 
 void Simulation::global_step(double dt_min) {
   const double t_scale = std::max(std::abs(t_end_), 1e-300);
-  double target = std::min(next_snapshot_, t_end_);
-  if (std::isfinite(next_checkpoint_)) target = std::min(target, next_checkpoint_);
+  const double target = next_output_time();
   double dt = dt_next_;
   bool hits_target = false;
   if (time_ + dt >= target - kTimeEps * t_scale) {

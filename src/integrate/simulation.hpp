@@ -118,7 +118,10 @@ class Simulation {
   // One global KDK step: dt_next_ shortened to land on the next output time; time step
   // collapse below dt_min is a RunFailure.  Computes dt_next_ for the step after.
   void global_step(double dt_min);
-  // The next time every particle must be synchronised at (output times, time.end).
+  // The next snapshot, restart file or time.end, whichever comes first.
+  double next_output_time() const;
+  // Block steps: the next time every particle must be synchronised at (the next output
+  // time, or an earlier energy row when output.energy_interval > 0).
   double next_sync_target() const;
 
   Params params_;
