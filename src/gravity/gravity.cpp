@@ -110,9 +110,10 @@ inline void softened_pair(const Kernel& K, double zeta, double r2, double hi, do
 
 // Squared distance between the boxes [amin, amax] and [bmin, bmax] (0 if they overlap).
 inline double box_box_d2(const Vec3& amin, const Vec3& amax, const double bmin[3], const double bmax[3]) {
+  // (two-argument max: std::max({...}) over an initializer list costs the walk ~15% more)
   double d2 = 0.0;
   for (int k = 0; k < 3; ++k) {
-    const double g = std::max({0.0, bmin[k] - amax[k], amin[k] - bmax[k]});
+    const double g = std::max(0.0, std::max(bmin[k] - amax[k], amin[k] - bmax[k]));
     d2 += g * g;
   }
   return d2;
@@ -122,7 +123,7 @@ inline double box_box_d2(const Vec3& amin, const Vec3& amax, const double bmin[3
 inline double point_box_d2(const double c[3], const Vec3& amin, const Vec3& amax) {
   double d2 = 0.0;
   for (int k = 0; k < 3; ++k) {
-    const double g = std::max({0.0, amin[k] - c[k], c[k] - amax[k]});
+    const double g = std::max(0.0, std::max(amin[k] - c[k], c[k] - amax[k]));
     d2 += g * g;
   }
   return d2;
