@@ -8,7 +8,7 @@ PYTHON   ?= /usr/bin/python3
 # the MPI build as soon as libhdf5-openmpi-dev is installed.
 PKGS     := hdf5-serial gsl fftw3 eigen3 tomlplusplus
 
-DEB_PACKAGES := g++ make pkg-config libhdf5-dev libgsl-dev libfftw3-dev libeigen3-dev \
+DEB_PACKAGES := g++ make pkg-config libopenmpi-dev openmpi-bin libhdf5-dev libhdf5-openmpi-dev libgsl-dev libfftw3-dev libeigen3-dev \
                 libtomlplusplus-dev libgtest-dev python3-numpy python3-h5py python3-scipy \
                 python3-matplotlib python3-yt paraview python3-paraview ffmpeg
 
@@ -30,11 +30,18 @@ BENCH_SRC:= $(shell find bench -name '*.cpp' | sort)
 
 REL := build/release
 SAN := build/sanitize
+MPIB := build/mpi
+# `make MPI=1` builds bin/emden with mpicxx (EMDEN_MPI; objects in build/mpi); plain `make`
+# the OpenMP-only binary.  Both use the serial HDF5 named above: rank 0 writes every file.
+MPICXX ?= mpicxx
+MPI ?= 0
+HAVE_MPICXX := $(shell command -v $(MPICXX) >/dev/null 2>&1 && echo 1)
 
 REL_LIB_OBJ := $(LIB_SRC:%.cpp=$(REL)/%.o)
 SAN_LIB_OBJ := $(LIB_SRC:%.cpp=$(SAN)/%.o)
+MPI_LIB_OBJ := $(LIB_SRC:%.cpp=$(MPIB)/%.o)
 
-.PHONY: FORCE all deps test unit validation demo bench sanitize clean params-table
+.PHONY: FORCE all deps test unit validation mpi-test demo bench sanitize clean params-table
 
 all: bin/emden
 
@@ -47,9 +54,28 @@ $(SAN)/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(BASEFLAGS) -DEMDEN_BUILD_FLAGS='"sanitize"' $(SANFLAGS) -MMD -MP -c $< -o $@
 
-bin/emden: $(REL_LIB_OBJ) $(REL)/src/main.o
+$(MPIB)/%.o: %.cpp
+	@mkdir -p $(dir $@)
+	$(MPICXX) $(BASEFLAGS) -DEMDEN_MPI -DOMPI_SKIP_MPICXX -DEMDEN_BUILD_FLAGS='"$(OPTFLAGS) MPI"' $(OPTFLAGS) -MMD -MP -c $< -o $@
+
+$(MPIB)/emden: $(MPI_LIB_OBJ) $(MPIB)/src/main.o
+	$(MPICXX) -fopenmp $(OPTFLAGS) $^ -o $@ $(PKG_LIBS)
+
+# bin/emden is relinked whenever MPI= changes (build/flavour records the last one).
+build/flavour: FORCE
+	@mkdir -p build
+	@echo "$(MPI)" > $@.tmp
+	@cmp -s $@.tmp $@ || mv $@.tmp $@
+	@rm -f $@.tmp
+ifeq ($(MPI),1)
+bin/emden: $(MPIB)/emden build/flavour
 	@mkdir -p bin
-	$(CXX) -fopenmp $(OPTFLAGS) $^ -o $@ $(PKG_LIBS)
+	cp $(MPIB)/emden $@
+else
+bin/emden: $(REL_LIB_OBJ) $(REL)/src/main.o build/flavour
+	@mkdir -p bin
+	$(CXX) -fopenmp $(OPTFLAGS) $(REL_LIB_OBJ) $(REL)/src/main.o -o $@ $(PKG_LIBS)
+endif
 
 $(REL)/unit_tests: $(REL_LIB_OBJ) $(TEST_SRC:%.cpp=$(REL)/%.o)
 	$(CXX) -fopenmp $(OPTFLAGS) $^ -o $@ $(PKG_LIBS) -lgtest_main -lgtest -lpthread
@@ -69,7 +95,7 @@ build/emden_build_info.h: FORCE
 	@echo '#define EMDEN_GIT_REV "$(GIT_REV)"' > $@.tmp
 	@cmp -s $@.tmp $@ || mv $@.tmp $@
 	@rm -f $@.tmp
-$(REL)/src/util/build_info.o $(SAN)/src/util/build_info.o: build/emden_build_info.h
+$(REL)/src/util/build_info.o $(SAN)/src/util/build_info.o $(MPIB)/src/util/build_info.o: build/emden_build_info.h
 FORCE:
 
 # ---------------------------------------------------------------- commands
@@ -93,6 +119,18 @@ validation: bin/emden
 test: bin/emden $(REL)/unit_tests
 	$(MAKE) --no-print-directory unit
 	$(MAKE) --no-print-directory validation
+	$(MAKE) --no-print-directory mpi-test
+
+# The MPI tests (tests/mpi/run_mpi.sh) compare runs on 1, 2 and 4 ranks with the OpenMP
+# binary bit for bit; skipped, saying why, where mpicxx is missing (make deps installs it).
+ifeq ($(HAVE_MPICXX),1)
+mpi-test: $(MPIB)/emden bin/emden
+	PYTHON=$(PYTHON) OMP_WAIT_POLICY=PASSIVE EMDEN_MPI_BIN=$(CURDIR)/$(MPIB)/emden EMDEN_BIN=$(CURDIR)/bin/emden \
+	  bash tests/mpi/run_mpi.sh
+else
+mpi-test:
+	@echo "mpi-test: SKIPPED: $(MPICXX) not found (make deps installs libopenmpi-dev and openmpi-bin)"
+endif
 
 # Everything but the CLI and DataSafety tests (they run the release binary) and the whole-run suites that
 # take seconds at -O3 and many minutes under the sanitizers (shock tubes, EOS energy runs).

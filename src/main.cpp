@@ -12,6 +12,7 @@
 
 #include "ics/initial_conditions.hpp"
 #include "integrate/simulation.hpp"
+#include "parallel/comm.hpp"
 #include "util/build_info.hpp"
 #include "util/params.hpp"
 #include "util/signals.hpp"
@@ -92,7 +93,25 @@ void list_params() {
 
 }  // namespace
 
+namespace {
+int run_main(int argc, char** argv);
+}
+
 int main(int argc, char** argv) {
+  // With MPI every rank runs the same program on the same input; rank 0 alone writes
+  // files and prints (the other ranks' output would repeat its lines).
+  emden::Comm::init(&argc, &argv);
+  const emden::Comm comm = emden::Comm::world();
+  if (!comm.root()) {
+    if (!std::freopen("/dev/null", "w", stdout) || !std::freopen("/dev/null", "w", stderr)) return 1;
+  }
+  const int status = run_main(argc, argv);
+  emden::Comm::finalize();
+  return status;
+}
+
+namespace {
+int run_main(int argc, char** argv) {
   try {
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
       std::fputs(kUsage, stdout);
@@ -137,7 +156,7 @@ int main(int argc, char** argv) {
         // shifted into a box for SWIFT, and no XDMF file is written beside it.
         emden::SnapshotMeta meta = sim.snapshot_meta();
         meta.initial_conditions = true;
-        emden::write_snapshot(cli.output, sim.particles(), meta);
+        emden::on_root(emden::Comm::world(), [&] { emden::write_snapshot(cli.output, sim.particles(), meta); });
       } catch (const emden::InputError&) {
         throw;
       } catch (const std::exception& e) {
@@ -161,3 +180,4 @@ int main(int argc, char** argv) {
     return 1;
   }
 }
+}  // namespace

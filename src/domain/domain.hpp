@@ -1,14 +1,21 @@
-// The particles one process updates, the region they live in and the one octree that
-// serves both the neighbour search and gravity.
+// The particles, the region they live in and the one octree that serves both the
+// neighbour search and gravity, and how the processes of an MPI run share the work.
 //
-// Today a domain holds every particle.  With MPI it will hold one rank's contiguous piece
-// of the Morton curve plus halo copies of its neighbours' particles: the loops already
-// update only [begin(), end()), and sync() is where the exchange will go.
+// Every rank holds every particle and builds the same tree (the same Morton keys, the same
+// nodes).  The expensive loops are divided: divide_work() cuts the Morton-ordered arrays
+// into one contiguous piece per rank, of about equal work, at the starts of gravity target
+// groups (which are octree-group boundaries too, so no work group is split); each rank
+// computes its piece [begin(), end()), and exchange() then gives every rank the others'
+// results.  What a particle gets never depends on the division: results are bitwise
+// identical for any number of ranks.  Without MPI there is one piece, every particle.
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
+#include "domain/work_range.hpp"
+#include "parallel/comm.hpp"
 #include "sph/particles.hpp"
 #include "tree/octree.hpp"
 #include "util/box.hpp"
@@ -17,16 +24,20 @@ namespace emden {
 
 class Domain {
  public:
+  Domain() : comm_(Comm::world()) {}
+
   Particles& particles() { return p_; }
   const Particles& particles() const { return p_; }
   const Box& box() const { return box_; }
   void set_box(const Box& box) { box_ = box; }
   Octree& tree() { return tree_; }
   const Octree& tree() const { return tree_; }
+  const Comm& comm() const { return comm_; }
 
-  // The particles this domain updates (all of them without MPI).
-  std::size_t begin() const { return 0; }
-  std::size_t end() const { return p_.size(); }
+  // This rank's piece of the particles (all of them on one rank), after divide_work().
+  std::size_t begin() const { return cuts_.empty() ? 0 : cuts_[comm_.rank()]; }
+  std::size_t end() const { return cuts_.empty() ? p_.size() : cuts_[comm_.rank() + 1]; }
+  WorkRange range() const { return comm_.size() == 1 ? WorkRange{} : WorkRange{begin(), end()}; }
 
   // Sorts the particles along the Morton curve and rebuilds the octree over their current
   // positions (node support radii support_ratio * h).  Returns the permutation applied
@@ -37,10 +48,30 @@ class Domain {
     return order;
   }
 
+  // Cuts the pieces for the loops that follow: the particles to compute are the active
+  // ones (every particle with active = nullptr), each weighted by its share of the last
+  // measured cost (cost = nullptr: equal weights).
+  void divide_work(const unsigned char* active, const double* cost = nullptr);
+
+  // Every rank gets the values the other ranks computed in their pieces (the active
+  // particles of each piece, or all of them) of the given per-particle arrays.
+  struct Fields {
+    std::vector<std::vector<double>*> scalars;
+    std::vector<std::vector<Vec3>*> vectors;
+    std::vector<int*> ints;  // arrays of p.size() ints
+  };
+  void exchange(const unsigned char* active, const Fields& f);
+
+  // Bytes this rank received in exchanges since the start (the benchmark's figure).
+  double bytes_received() const { return comm_.bytes_received(); }
+
  private:
   Particles p_;
   Box box_;
   Octree tree_;
+  Comm comm_;
+  std::vector<std::size_t> cuts_;  // size()+1 piece boundaries (empty: one piece)
+  std::vector<double> buf_, all_;
 };
 
 }  // namespace emden

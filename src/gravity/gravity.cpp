@@ -425,7 +425,8 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
 // cell).  Octree leaves alone hold ~3 particles on average and octree levels differ by a
 // factor 8 in count, so merging keeps groups near kGroup whatever N is.
 namespace {
-void group_children(const std::vector<TreeNode>& nodes, const std::vector<Gravity::NodeMoments>& mom, int i,
+// (mom may be null: then rsoft is left 0, for group_starts)
+void group_children(const std::vector<TreeNode>& nodes, const std::vector<Gravity::NodeMoments>* mom, int i,
                     std::vector<gravity_detail::Group>& groups) {
   bool open = false;  // the last group may still take the next sibling
   const TreeNode& nd = nodes[i];
@@ -443,9 +444,9 @@ void group_children(const std::vector<TreeNode>& nodes, const std::vector<Gravit
         g.bmin[k] = std::min(g.bmin[k], ch.bmin[k]);
         g.bmax[k] = std::max(g.bmax[k], ch.bmax[k]);
       }
-      g.rsoft = std::max(g.rsoft, mom[c].rsoft);
+      if (mom) g.rsoft = std::max(g.rsoft, (*mom)[c].rsoft);
     } else {
-      groups.push_back({ch.begin, ch.begin + ch.count, ch.bmin, ch.bmax, mom[c].rsoft});
+      groups.push_back({ch.begin, ch.begin + ch.count, ch.bmin, ch.bmax, mom ? (*mom)[c].rsoft : 0.0});
       open = true;
     }
   }
@@ -459,14 +460,28 @@ void Gravity::make_groups(const Octree& tree) {
   if (nodes[0].leaf || nodes[0].count <= kGroup)
     groups_.push_back({nodes[0].begin, nodes[0].begin + nodes[0].count, nodes[0].bmin, nodes[0].bmax, moments_[0].rsoft});
   else
-    group_children(nodes, moments_, 0, groups_);
+    group_children(nodes, &moments_, 0, groups_);
 }
 
-GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned char* active) {
+std::vector<int> Gravity::group_starts(const Octree& tree) {
+  const std::vector<TreeNode>& nodes = tree.nodes();
+  std::vector<gravity_detail::Group> groups;
+  std::vector<int> starts;
+  if (nodes.empty()) return starts;
+  if (nodes[0].leaf || nodes[0].count <= kGroup)
+    groups.push_back({nodes[0].begin, nodes[0].begin + nodes[0].count, nodes[0].bmin, nodes[0].bmax, 0.0});
+  else
+    group_children(nodes, nullptr, 0, groups);
+  starts.reserve(groups.size());
+  for (const auto& g : groups) starts.push_back(g.begin);
+  return starts;
+}
+
+GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned char* active, WorkRange range) {
   GravityStats st;
   const std::size_t n = p.size();
   if (s_.direct) {
-    compute_direct(p);
+    compute_direct(p, active, range);
     st.particle_interactions = static_cast<double>(n) * (n > 0 ? n - 1 : 0);
     st.interactions_per_particle = n > 0 ? st.particle_interactions / n : 0;
     return st;
@@ -525,6 +540,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
 #pragma omp for schedule(dynamic)
     for (int g = 0; g < ngroups; ++g) {
       const gravity_detail::Group& grp = groups[g];
+      if (!range.has(static_cast<std::size_t>(grp.begin))) continue;  // another rank's group
       Vec3 gmin = grp.bmin, gmax = grp.bmax;
       double grs = grp.rsoft;
       targets.clear();
@@ -653,7 +669,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
   return st;
 }
 
-void Gravity::compute_direct(Particles& p, const unsigned char* active) const {
+void Gravity::compute_direct(Particles& p, const unsigned char* active, WorkRange range) const {
   const long n = static_cast<long>(p.size());
   p.acc_grav.resize(n);
   p.potential.resize(n);
@@ -662,7 +678,7 @@ void Gravity::compute_direct(Particles& p, const unsigned char* active) const {
   const double G = s_.G;
 #pragma omp parallel for schedule(dynamic, 16) if (n >= 512)
   for (long i = 0; i < n; ++i) {
-    if (active && !active[i]) continue;
+    if ((active && !active[i]) || !range.has(static_cast<std::size_t>(i))) continue;
     const Vec3 xi = p.pos[i];
     const double hi = eps_of(p, i);
     double ax = 0, ay = 0, az = 0, pot = 0;

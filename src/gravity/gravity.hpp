@@ -21,6 +21,7 @@
 #include <cstddef>
 #include <vector>
 
+#include "domain/work_range.hpp"
 #include "sph/kernel.hpp"
 #include "sph/particles.hpp"
 #include "tree/octree.hpp"
@@ -110,10 +111,17 @@ class Gravity {
   // Throws InputError for periodic boxes (not supported).
   // With `active` (block steps) only the particles with active[i] != 0 are computed (every
   // particle still acts as a source, at its current position).
-  GravityStats compute(Particles& p, const Octree& tree, const unsigned char* active = nullptr);
+  // With `range` (MPI: this rank's piece) only the groups that start in it are computed.
+  GravityStats compute(Particles& p, const Octree& tree, const unsigned char* active = nullptr,
+                       WorkRange range = {});
 
   // O(N^2) direct summation with the same softening.
-  void compute_direct(Particles& p, const unsigned char* active = nullptr) const;
+  void compute_direct(Particles& p, const unsigned char* active = nullptr, WorkRange range = {}) const;
+
+  // The first particle of every target group compute() would make on this tree, in order:
+  // the places where the work may be divided between ranks (no octree group of
+  // Octree::groups() straddles them either, so the SPH loops divide there as well).
+  static std::vector<int> group_starts(const Octree& tree);
 
   // E_pot = 1/2 sum_i m_i potential_i (no self energy, see above).
   static double potential_energy(const Particles& p);

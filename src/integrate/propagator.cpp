@@ -55,34 +55,96 @@ void Propagator::check_density(const DensityStats& stats) const {
 }
 
 std::vector<std::size_t> Propagator::forces(Domain& d, double dt_prev, DensityStats& stats) const {
-  Particles& p = d.particles();
   std::vector<std::size_t> order;
   {
     PhaseTimer t(phases_, "tree");
     order = d.sync(kernel_.support());
   }
+  divided_forces(d, nullptr, dt_prev, stats);
+  return order;
+}
+
+namespace {
+// The density loop's statistics summed over the ranks (each solved its own piece); the
+// first unconverged IDs are the first ones in particle order, i.e. in rank order.
+void reduce_density_stats(const Comm& comm, DensityStats& st) {
+  if (comm.size() == 1) return;
+  std::int64_t sums[5] = {st.iterations, st.bisections, st.unconverged, st.solved, st.neighbours};
+  comm.allreduce_sum(sums, 5);
+  st.iterations = sums[0];
+  st.bisections = sums[1];
+  st.unconverged = sums[2];
+  st.solved = sums[3];
+  st.neighbours = sums[4];
+  st.max_iterations = static_cast<int>(comm.max(st.max_iterations));
+  st.mean_neighbours = st.solved ? static_cast<double>(st.neighbours) / static_cast<double>(st.solved) : 0.0;
+  if (st.unconverged == 0) return;
+  // up to 5 IDs per rank, as two exact 32-bit halves each (-1: none)
+  std::vector<double> mine(10, -1.0), all(10 * comm.size());
+  for (std::size_t k = 0; k < std::min<std::size_t>(5, st.unconverged_ids.size()); ++k) {
+    mine[2 * k] = static_cast<double>(st.unconverged_ids[k] >> 32);
+    mine[2 * k + 1] = static_cast<double>(st.unconverged_ids[k] & 0xffffffffULL);
+  }
+  comm.allgatherv(mine.data(), std::vector<long long>(comm.size(), 10), all.data());
+  st.unconverged_ids.clear();
+  for (std::size_t k = 0; k + 1 < all.size() && st.unconverged_ids.size() < 5; k += 2)
+    if (all[k] >= 0)
+      st.unconverged_ids.push_back((static_cast<std::uint64_t>(all[k]) << 32) | static_cast<std::uint64_t>(all[k + 1]));
+}
+}  // namespace
+
+void Propagator::divided_forces(Domain& d, const ActiveSet* act, double dt_prev, DensityStats& stats) const {
+  Particles& p = d.particles();
+  const std::size_t n = p.size();
+  const unsigned char* active = act ? act->active : nullptr;
+  const bool divided = d.comm().size() > 1;
+  d.divide_work(active);
+  const WorkRange range = d.range();
   {
     PhaseTimer t(phases_, "density");
-    stats = hydro_.density(p, d.tree(), dt_prev);
+    stats = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act, range);
+  }
+  if (divided) {
+    PhaseTimer t(phases_, "exchange");
+    reduce_density_stats(d.comm(), stats);
+    d.exchange(active, {{&p.h, &p.rho, &p.omega, &p.divv, &p.curlv, &p.ddivv_dt, &p.zeta, &p.u, &p.pressure, &p.cs},
+                        {},
+                        {p.nneigh.data()}});
+    d.tree().refit(p, kernel_.support());  // with every rank's new h (density() did not)
+  }
+  {
+    PhaseTimer t(phases_, "density");
     check_density(stats);
     if (d.box().periodic) check_support_fits_box(d);
-    hydro_.update_viscosity_switch(p, dt_prev);
+    hydro_.update_viscosity_switch(p, act ? 0.0 : dt_prev, act);
   }
   {
     PhaseTimer t(phases_, "gravity");
     if (gravity_) {
-      if (direct_) gravity_->compute_direct(p);
-      else gravity_->compute(p, d.tree());
+      if (direct_) gravity_->compute_direct(p, active, range);
+      else gravity_->compute(p, d.tree(), active, range);
     } else {
-      std::fill(p.acc_grav.begin(), p.acc_grav.end(), Vec3());
-      std::fill(p.potential.begin(), p.potential.end(), 0.0);
+      for (std::size_t i = 0; i < n; ++i)
+        if (!active || active[i]) p.acc_grav[i] = Vec3(), p.potential[i] = 0.0;
     }
+  }
+  if (divided && gravity_) {
+    PhaseTimer t(phases_, "exchange");
+    d.exchange(active, {{&p.potential}, {&p.acc_grav}, {}});
   }
   {
     PhaseTimer t(phases_, "forces");
-    hydro_.forces(p, d.tree());
+    hydro_.forces(p, d.tree(), act, range);
   }
-  return order;
+  if (divided) {
+    PhaseTimer t(phases_, "exchange");
+    Domain::Fields f{{&p.dudt, &p.vsig_max}, {&p.acc, &p.acc_grav}, {}};
+    const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
+    if (limiter) f.ints.push_back(act->neighbour_min_bin);
+    d.exchange(active, f);
+    // Wake-ups: every rank lowered the bins of the neighbours of its own particles.
+    if (limiter) d.comm().allreduce_min(act->wake_bin, n);
+  }
 }
 
 void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
@@ -137,29 +199,7 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
 }
 
 void Propagator::active_forces(Domain& d, const ActiveSet& act, DensityStats& stats) const {
-  Particles& p = d.particles();
-  const std::size_t n = p.size();
-  {
-    PhaseTimer t(phases_, "density");
-    stats = hydro_.density(p, d.tree(), 0.0, &act);
-    check_density(stats);
-    if (d.box().periodic) check_support_fits_box(d);
-    hydro_.update_viscosity_switch(p, 0.0, &act);
-  }
-  {
-    PhaseTimer t(phases_, "gravity");
-    if (gravity_) {
-      if (direct_) gravity_->compute_direct(p, act.active);
-      else gravity_->compute(p, d.tree(), act.active);
-    } else {
-      for (std::size_t i = 0; i < n; ++i)
-        if (act.active[i]) p.acc_grav[i] = Vec3(), p.potential[i] = 0.0;
-    }
-  }
-  {
-    PhaseTimer t(phases_, "forces");
-    hydro_.forces(p, d.tree(), &act);
-  }
+  divided_forces(d, &act, 0.0, stats);
 }
 
 BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const BlockSettings& bs,

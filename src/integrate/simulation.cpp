@@ -10,6 +10,7 @@
 #include <iomanip>
 #include <sstream>
 
+#include "parallel/comm.hpp"
 #include "util/signals.hpp"
 #include <unistd.h>
 
@@ -353,7 +354,7 @@ void Simulation::write_snapshot_file(const std::string& path) const {
 void Simulation::write_snapshot_numbered() {
   PhaseTimer t(phase_s_, "io");
   hydro_->release_buffers();
-  write_snapshot_file(numbered(out_dir_, "snapshot", snapshot_index_));
+  on_root(domain_.comm(), [&] { write_snapshot_file(numbered(out_dir_, "snapshot", snapshot_index_)); });
   ++snapshot_index_;
 }
 
@@ -386,11 +387,13 @@ void Simulation::write_checkpoint() {
     st.clocks["tree_half"] = tree.root_half();
   }
   const std::string path = numbered(out_dir_, "restart", checkpoint_index_);
-  write_restart(path, p_, snapshot_meta(), st);
+  on_root(domain_.comm(), [&] {
+    write_restart(path, p_, snapshot_meta(), st);
+    // Keep the newest two restart files of this run.
+    if (folder_) folder_->prune_restart_files_below(checkpoint_index_ - 1);
+  });
   ++checkpoint_index_;
   last_checkpoint_step_ = step_;
-  // Keep the newest two restart files of this run.
-  if (folder_) folder_->prune_restart_files_below(checkpoint_index_ - 2);
 }
 
 const std::vector<std::string>& Simulation::restart_changeable_keys() {
@@ -504,6 +507,7 @@ void Simulation::restart(const std::string& file) {
 }
 
 void Simulation::open_energy_file(bool append) {
+  if (!domain_.comm().root()) return;  // rank 0 writes every file
   energy_log_.open((fs::path(out_dir_) / "energy.txt").string(),
                    "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max E_lost", append);
 }
@@ -521,10 +525,14 @@ void Simulation::write_energy_row() {
       << e.momentum.x << " " << e.momentum.y << " " << e.momentum.z << " " << e.angular_momentum.x << " "
       << e.angular_momentum.y << " " << e.angular_momentum.z << " " << std::setprecision(6) << rel << " "
       << alpha_max << " " << std::setprecision(16) << e_lost_;
-  energy_log_.write_line(out.str());
+  on_root(domain_.comm(), [&] { energy_log_.write_line(out.str()); });
 }
 
 void Simulation::write_summary(double wall_s) const {
+  on_root(domain_.comm(), [&] { write_summary_file(wall_s); });
+}
+
+void Simulation::write_summary_file(double wall_s) const {
   const fs::path path = fs::path(out_dir_) / "summary.json";
   const fs::path tmp = path.string() + ".tmp";
   // JSON has no NaN or infinity: such values are written as null.
@@ -545,6 +553,8 @@ void Simulation::write_summary(double wall_s) const {
         << "  \"particle_updates\": " << particle_updates_ << ",\n"
         << "  \"updates_per_second\": " << num(wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0) << ",\n"
         << "  \"threads\": " << omp_get_max_threads() << ",\n"
+        << "  \"ranks\": " << domain_.comm().size() << ",\n"
+        << "  \"exchange_bytes_received\": " << num(domain_.bytes_received()) << ",\n"
         << "  \"h_iterations_per_particle\": "
         << num(density_solved_ ? static_cast<double>(h_iterations_) / static_cast<double>(density_solved_) : 0.0) << ",\n"
         << "  \"h_bisections\": " << h_bisections_ << ",\n"
@@ -611,6 +621,12 @@ void Simulation::print_end_summary(double wall_s) const {
 }
 
 void Simulation::prepare_output_folder() {
+  // Rank 0 checks, claims and cleans the folder; every rank learns the outcome and the id.
+  on_root(domain_.comm(), [&] { prepare_output_folder_root(); });
+  domain_.comm().broadcast(run_id_);
+}
+
+void Simulation::prepare_output_folder_root() {
   try {
     folder_ = std::make_unique<RunFolder>(out_dir_);
   } catch (const InputError& e) {
@@ -730,7 +746,8 @@ int Simulation::run() {
       write_checkpoint();
     }
     progress_line(false);
-    if (const int sig = pending_signal()) {
+    // (the ranks agree on a signal, so that all stop at the same step)
+    if (const int sig = static_cast<int>(domain_.comm().max(pending_signal()))) {
       if (last_checkpoint_step_ != step_) write_checkpoint();
       write_summary(seconds_since(wall_start_));
       energy_log_.close();

@@ -93,6 +93,7 @@ class Simulation {
 
  private:
   void prepare_output_folder();
+  void prepare_output_folder_root();  // rank 0's part
   void check_neighbour_number() const;
   // stored: the restart file's parameters, key -> TOML literal.
   void check_restart_parameters(const std::string& file, const std::map<std::string, std::string>& stored) const;
@@ -102,6 +103,7 @@ class Simulation {
   void write_checkpoint();
   void write_energy_row();
   void write_summary(double wall_s) const;
+  void write_summary_file(double wall_s) const;  // rank 0's part
   void progress_line(bool final_line);
   void check_finite() const;
   [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;

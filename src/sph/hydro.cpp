@@ -103,7 +103,7 @@ struct DensitySums {
 
 }  // namespace
 
-DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const ActiveSet* act) const {
+DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const ActiveSet* act, WorkRange range) const {
   const double zeta = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
@@ -130,6 +130,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
 #pragma omp for schedule(dynamic, 4)
     for (int gi = 0; gi < ngroups; ++gi) {
       const TreeNode& group = tree.nodes()[groups[gi]];
+      if (!range.has(static_cast<std::size_t>(group.begin))) continue;  // another rank's group
       double group_r = 0.0;
       if (!act) {
         // First guess: the previous h advanced with the continuity equation, dh/dt = h div v / 3.
@@ -285,12 +286,14 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
       unconverged.insert(unconverged.end(), my_unconverged.begin(), my_unconverged.end());
     }
   }
-  tree.refit(p, zeta);
+  if (range.whole(p.size())) tree.refit(p, zeta);
   DensityStats st;
   st.iterations = total_iter;
   st.bisections = total_bisect;
   st.max_iterations = max_iter;
   st.mean_neighbours = total_solved ? static_cast<double>(total_neigh) / total_solved : 0.0;
+  st.solved = total_solved;
+  st.neighbours = total_neigh;
   st.unconverged = total_unconv;
   std::sort(unconverged.begin(), unconverged.end());
   for (std::size_t k = 0; k < std::min<std::size_t>(5, unconverged.size()); ++k)
@@ -309,7 +312,7 @@ inline void atomic_min(int* a, int v) {
 }
 }  // namespace
 
-void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act) const {
+void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkRange range) const {
   const double zeta = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
@@ -352,6 +355,7 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act) const
 #pragma omp for schedule(dynamic, 4)
     for (int gi = 0; gi < ngroups; ++gi) {
       const TreeNode& group = tree.nodes()[groups[gi]];
+      if (!range.has(static_cast<std::size_t>(group.begin))) continue;  // another rank's group
       double group_r = 0.0;
       for (int i = group.begin; i < group.begin + group.count; ++i)
         if (!act || act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);

@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "domain/work_range.hpp"
 #include "sph/eos.hpp"
 #include "sph/kernel.hpp"
 #include "sph/particles.hpp"
@@ -49,6 +50,7 @@ struct DensityStats {
   std::int64_t bisections = 0;  // particles that needed the bisection fallback
   int max_iterations = 0;
   double mean_neighbours = 0;
+  std::int64_t solved = 0, neighbours = 0;  // particles solved and their neighbours, summed
   // Particles whose h-rho solve had not converged to h_tolerance after h_max_iterations
   // evaluations (they keep the last h tried), and the IDs of the first <= 5 of them in
   // particle order.  Hydro does not throw: the caller decides (Simulation: RunFailure).
@@ -95,14 +97,20 @@ class Hydro {
   // pressure and cs.  The tree must be built on p; it is refit with the new h.
   // With an ActiveSet only its active particles are solved: their h is taken as already
   // predicted (no continuity-equation guess here) and d(div v)/dt uses each one's own step.
-  DensityStats density(Particles& p, Octree& tree, double dt_prev, const ActiveSet* act = nullptr) const;
+  // With `range` (MPI: this rank's piece) only the tree groups that start in it are solved,
+  // and unless it is every particle the tree is not refit (the caller refits once the
+  // ranks have exchanged their h).
+  DensityStats density(Particles& p, Octree& tree, double dt_prev, const ActiveSet* act = nullptr,
+                       WorkRange range = {}) const;
 
   // Total acceleration into acc = hydro + acc_grav (computed before, or zero) + the grad-h
   // gravity term, which is also added to acc_grav; du/dt into dudt, the maximum signal speed
   // over neighbours into vsig_max.
   // With an ActiveSet only the active particles' values are written; the others serve as
   // neighbours with their predicted values.
-  void forces(Particles& p, const Octree& tree, const ActiveSet* act = nullptr) const;
+  // With `range`, only the tree groups that start in it (the records of every particle are
+  // still made: all serve as neighbours).
+  void forces(Particles& p, const Octree& tree, const ActiveSet* act = nullptr, WorkRange range = {}) const;
 
   // Time-dependent viscosity switch after density(): Cullen & Dehnen (2010) sets alpha
   // directly; Morris & Monaghan (1997) fills dalpha_dt for the integrator.

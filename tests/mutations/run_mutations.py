@@ -6,6 +6,7 @@ of the working tree and report whether the tests catch each (they must all be ca
     /usr/bin/python3 tests/mutations/run_mutations.py --full     # the whole `make test`
     /usr/bin/python3 tests/mutations/run_mutations.py --only omega_sign,eos_polytropic_exponent
     /usr/bin/python3 tests/mutations/run_mutations.py --list
+    /usr/bin/python3 tests/mutations/run_mutations.py --mpi      # bugs in the MPI division of work
 
 The scratch copy (default /tmp/emden_mutations) is made with `cp -a` of the tree, build/
 included, so each mutation recompiles only what it touches.  A mutation whose text is not
@@ -174,6 +175,26 @@ MUTATIONS = [
 ]
 
 
+# Bugs in the division of work between MPI ranks, caught by tests/mpi/run_mpi.sh (--mpi).
+MPI_MUTATIONS = [
+    ("mpi_zeta_not_exchanged", "src/integrate/propagator.cpp",
+     "&p.ddivv_dt, &p.zeta, &p.u,",
+     "&p.ddivv_dt, &p.u,",
+     "the density loop's zeta (grad-h gravity term) not sent to the other ranks"),
+    ("mpi_wake_not_reduced", "src/integrate/propagator.cpp",
+     "if (limiter) d.comm().allreduce_min(act->wake_bin, n);",
+     "if (false) d.comm().allreduce_min(act->wake_bin, n);",
+     "wake-ups found by one rank not applied by the others"),
+    ("mpi_gravity_not_exchanged", "src/integrate/propagator.cpp",
+     "d.exchange(active, {{&p.potential}, {&p.acc_grav}, {}});",
+     "d.exchange(active, {{&p.potential}, {}, {}});",
+     "gravitational accelerations not sent to the other ranks"),
+    ("mpi_cut_inside_group", "src/domain/domain.cpp",
+     "cuts_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) : n;",
+     "cuts_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) + 1 : n;",
+     "pieces cut inside a work group (its particles computed by one rank, sent by another)"),
+]
+
 def run(cmd, cwd, log, timeout):
     with open(log, "a") as f:
         f.write("$ " + cmd + "\n")
@@ -193,13 +214,15 @@ def main():
     ap.add_argument("--list", action="store_true", help="list the mutations and exit")
     ap.add_argument("--scratch", default="/tmp/emden_mutations", help="scratch copy of the tree")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--mpi", action="store_true", help="the MPI mutations, checked by tests/mpi/run_mpi.sh")
     a = ap.parse_args()
     if a.list:
-        for name, path, _, _, what in MUTATIONS:
+        for name, path, _, _, what in MUTATIONS + MPI_MUTATIONS:
             print("%-28s %-30s %s" % (name, path, what))
         return 0
     repo = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
-    chosen = [m for m in MUTATIONS if not a.only or m[0] in a.only.split(",")]
+    pool = MPI_MUTATIONS if a.mpi else MUTATIONS
+    chosen = [m for m in pool if not a.only or m[0] in a.only.split(",")]
     if a.only and len(chosen) != len(a.only.split(",")):
         print("unknown mutation in --only", file=sys.stderr)
         return 2
@@ -216,6 +239,9 @@ def main():
     build = "make -j%d bin/emden build/release/unit_tests" % a.jobs
     test = "make test" if a.full else (
         env_prefix + "EMDEN_BIN=%s/bin/emden ./build/release/unit_tests --gtest_fail_fast --gtest_brief=1" % scratch)
+    if a.mpi:
+        build = "make -j%d bin/emden build/mpi/emden" % a.jobs
+        test = env_prefix + "MPI_TESTS='sedov evrard_20_steps' bash tests/mpi/run_mpi.sh"
     log_dir = os.path.join(scratch, "mutation_logs")
     os.makedirs(log_dir, exist_ok=True)
     # The unmutated tree must build and pass first.

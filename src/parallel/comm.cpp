@@ -1,0 +1,109 @@
+#include "parallel/comm.hpp"
+
+#include <climits>
+#include <cstring>
+#include <stdexcept>
+
+#ifdef EMDEN_MPI
+#include <mpi.h>
+#endif
+
+namespace emden {
+
+#ifdef EMDEN_MPI
+
+namespace {
+void check(int rc, const char* what) {
+  if (rc != MPI_SUCCESS) throw std::runtime_error(std::string("MPI error in ") + what);
+}
+}  // namespace
+
+bool Comm::built_with_mpi() { return true; }
+
+void Comm::init(int* argc, char*** argv) {
+  int ready = 0;
+  MPI_Initialized(&ready);
+  if (!ready) check(MPI_Init(argc, argv), "MPI_Init");
+}
+
+void Comm::finalize() {
+  int ready = 0, done = 0;
+  MPI_Initialized(&ready);
+  MPI_Finalized(&done);
+  if (ready && !done) MPI_Finalize();
+}
+
+Comm Comm::world() {
+  Comm c;
+  int ready = 0;
+  MPI_Initialized(&ready);
+  if (!ready) return c;  // unit tests and tools that never call init(): one process
+  MPI_Comm_rank(MPI_COMM_WORLD, &c.rank_);
+  MPI_Comm_size(MPI_COMM_WORLD, &c.size_);
+  return c;
+}
+
+void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const {
+  if (size_ == 1) {
+    if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * sizeof(double));
+    return;
+  }
+  std::vector<int> cnt(size_), disp(size_);
+  long long off = 0;
+  for (int r = 0; r < size_; ++r) {
+    if (counts[r] > INT_MAX || off > INT_MAX) throw std::runtime_error("allgatherv: message over 2^31 doubles");
+    cnt[r] = static_cast<int>(counts[r]);
+    disp[r] = static_cast<int>(off);
+    off += counts[r];
+  }
+  bytes_received_ += static_cast<double>(off - counts[rank_]) * sizeof(double);
+  check(MPI_Allgatherv(mine, cnt[rank_], MPI_DOUBLE, all, cnt.data(), disp.data(), MPI_DOUBLE, MPI_COMM_WORLD),
+        "MPI_Allgatherv");
+}
+
+void Comm::allreduce_min(int* data, std::size_t n) const {
+  if (size_ == 1 || n == 0) return;
+  check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_INT, MPI_MIN, MPI_COMM_WORLD), "MPI_Allreduce");
+}
+void Comm::allreduce_sum(std::int64_t* data, std::size_t n) const {
+  if (size_ == 1 || n == 0) return;
+  check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_INT64_T, MPI_SUM, MPI_COMM_WORLD), "MPI_Allreduce");
+}
+void Comm::allreduce_max(std::int64_t* data, std::size_t n) const {
+  if (size_ == 1 || n == 0) return;
+  check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_INT64_T, MPI_MAX, MPI_COMM_WORLD), "MPI_Allreduce");
+}
+void Comm::broadcast(std::string& s) const {
+  if (size_ == 1) return;
+  long long len = static_cast<long long>(s.size());
+  check(MPI_Bcast(&len, 1, MPI_LONG_LONG, 0, MPI_COMM_WORLD), "MPI_Bcast");
+  s.resize(static_cast<std::size_t>(len));
+  if (len > 0) check(MPI_Bcast(&s[0], static_cast<int>(len), MPI_CHAR, 0, MPI_COMM_WORLD), "MPI_Bcast");
+}
+void Comm::broadcast(int& code) const {
+  if (size_ == 1) return;
+  check(MPI_Bcast(&code, 1, MPI_INT, 0, MPI_COMM_WORLD), "MPI_Bcast");
+}
+void Comm::barrier() const {
+  if (size_ > 1) MPI_Barrier(MPI_COMM_WORLD);
+}
+
+#else  // one process
+
+bool Comm::built_with_mpi() { return false; }
+void Comm::init(int*, char***) {}
+void Comm::finalize() {}
+Comm Comm::world() { return Comm(); }
+void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const {
+  if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * sizeof(double));
+}
+void Comm::allreduce_min(int*, std::size_t) const {}
+void Comm::allreduce_sum(std::int64_t*, std::size_t) const {}
+void Comm::allreduce_max(std::int64_t*, std::size_t) const {}
+void Comm::broadcast(std::string&) const {}
+void Comm::broadcast(int&) const {}
+void Comm::barrier() const {}
+
+#endif
+
+}  // namespace emden

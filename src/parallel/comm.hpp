@@ -1,0 +1,62 @@
+// The processes of a run and what they exchange (MPI when built with `make MPI=1`,
+// EMDEN_MPI defined; otherwise one process and every call a no-op or a copy).
+//
+// emden's MPI design (README, "Running on several processes"): every rank holds every
+// particle and builds the same octree from the same keys; the expensive loops (density
+// and h, gravity, forces) are divided along the Morton curve into one contiguous piece per
+// rank, and after each loop the ranks all-gather what the others computed.  Each
+// particle's interaction set and summation order depend only on the tree, never on the
+// division, so results are bitwise identical for any number of ranks (and threads).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace emden {
+
+class Comm {
+ public:
+  // The world communicator of an initialised MPI (or one process without MPI).
+  static Comm world();
+  // MPI_Init / MPI_Finalize (no-ops without MPI).  init() before any other call.
+  static void init(int* argc, char*** argv);
+  static void finalize();
+  static bool built_with_mpi();
+
+  int rank() const { return rank_; }
+  int size() const { return size_; }
+  bool root() const { return rank_ == 0; }
+
+  // all[...] = the concatenation over ranks r = 0..size-1 of each rank's `mine`, of which
+  // rank r contributes counts[r] doubles (known to every rank).
+  void allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const;
+  void allreduce_min(int* data, std::size_t n) const;
+  void allreduce_sum(std::int64_t* data, std::size_t n) const;
+  void allreduce_max(std::int64_t* data, std::size_t n) const;
+  std::int64_t max(std::int64_t v) const {
+    allreduce_max(&v, 1);
+    return v;
+  }
+  // Bytes of all-gathered data received by this rank since the start (for the benchmark).
+  double bytes_received() const { return bytes_received_; }
+  // Root's value of `s` (and `code`) on every rank.
+  void broadcast(std::string& s) const;
+  void broadcast(int& code) const;
+  void barrier() const;
+
+ private:
+  int rank_ = 0, size_ = 1;
+  mutable double bytes_received_ = 0;
+};
+
+// Runs `io` on rank 0 only (file writes), then gives every rank its outcome: an exception
+// thrown there (RunFailure, InputError, other) is rethrown on every rank with its message,
+// so all ranks stop together with the same exit status.
+template <class F>
+void on_root(const Comm& comm, F&& io);
+
+}  // namespace emden
+
+#include "parallel/comm_inl.hpp"

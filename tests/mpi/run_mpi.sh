@@ -1,0 +1,191 @@
+#!/usr/bin/env bash
+# MPI tests (make mpi-test, part of make test): runs on 1, 2 and 4 ranks (--oversubscribe
+# on a 2-core machine) must give bitwise the results of the OpenMP binary: energy.txt byte
+# for byte and every dataset of every snapshot and restart file bit for bit
+# (tests/mpi/compare_runs.py).  README, "Running on several processes (MPI)".
+set -uo pipefail
+cd "$(dirname "$0")/../.."
+PYTHON=${PYTHON:-/usr/bin/python3}
+MPI_BIN=${EMDEN_MPI_BIN:-build/mpi/emden}
+SERIAL_BIN=${EMDEN_BIN:-bin/emden}
+OUT=${MPI_TEST_OUT:-tests/out/mpi}
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
+# Open MPI refuses to run as root without these (CI runs as root); --oversubscribe lets 4
+# ranks share 2 cores.  Every mpirun has a time limit: ranks whose copies diverged would
+# wait for each other for ever.
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+export OMPI_MCA_rmaps_base_oversubscribe=1
+rm -rf "$OUT"
+mkdir -p "$OUT"
+Q="--set output.progress_interval=1e9"
+
+mpi() {  # mpi K ARGS...: the MPI binary on K ranks, one thread each
+  local k=$1
+  shift
+  OMP_NUM_THREADS=1 timeout 600 mpirun --oversubscribe -np "$k" "$MPI_BIN" "$@"
+}
+serial() {  # the OpenMP binary on 2 threads
+  OMP_NUM_THREADS=2 timeout 600 "$SERIAL_BIN" "$@"
+}
+same() { $PYTHON tests/mpi/compare_runs.py "$1" "$2"; }
+
+passed=0
+failed=0
+failures=()
+check() {  # check NAME FUNCTION
+  local name=$1
+  local t0=$SECONDS
+  if "$2" >"$OUT/$name.log" 2>&1; then
+    passed=$((passed + 1))
+    echo "[PASS] mpi $name ($((SECONDS - t0)) s)"
+  else
+    failed=$((failed + 1))
+    failures+=("$name")
+    echo "[FAIL] mpi $name ($((SECONDS - t0)) s); last lines of $OUT/$name.log:"
+    tail -n 15 "$OUT/$name.log" | sed 's/^/    /'
+  fi
+  grep -E '^(identical|median|p99)' "$OUT/$name.log" | sed 's/^/    /' || true
+}
+
+# A problem on the OpenMP binary and on each rank count given, compared bit for bit.
+agree() {  # agree NAME PARAMS "SETTINGS" K...
+  local name=$1 params=$2 settings=$3
+  shift 3
+  # shellcheck disable=SC2086
+  serial run "$params" $Q $settings --set output.dir="$OUT/$name/serial" || return 1
+  for k in "$@"; do
+    # shellcheck disable=SC2086
+    mpi "$k" run "$params" $Q $settings --set output.dir="$OUT/$name/np$k" || return 1
+    same "$OUT/$name/serial" "$OUT/$name/np$k" || return 1
+  done
+}
+
+t_sod() { agree sod params/sod.toml "--set ic.particles=3000 --set time.end=0.05 --set output.snapshot_interval=0.025" 1 2 4; }
+# Block steps with the limiter's wake-ups (the blast's shock runs into cold gas).
+t_sedov() { agree sedov params/sedov.toml "--set ic.particles=8000 --set time.end=0.01 --set output.snapshot_interval=0.005" 1 2 4; }
+t_sedov_global() {
+  agree sedov_global params/sedov.toml "--set ic.particles=4000 --set time.end=0.005 --set time.individual_steps=false" 3
+}
+# The issue's size: Evrard N = 2e4 to t = 0.5 (tree gravity, adaptive softening, grad-h terms).
+t_evrard() { agree evrard params/evrard.toml "--set ic.particles=20000 --set time.end=0.5 --set output.snapshot_interval=0.25" 2 4; }
+# 20 steps and the restart file written at the end: every particle field compared.
+t_evrard_20_steps() { agree evrard20 params/evrard.toml "--set ic.particles=20000 --set time.max_steps=20" 2 4; }
+t_evrard_direct() {
+  agree evrard_direct params/evrard.toml "--set ic.particles=2000 --set time.end=0.2 --set gravity.solver=\"direct\"" 2 3
+}
+t_polytrope_relaxed() {  # the relaxation stage (fixed entropy, damping) runs divided too
+  agree polytrope params/polytrope_equilibrium.toml \
+    "--set ic.particles=2000 --set ic.relax_time=0.2 --set time.end=0.1 --set output.snapshot_interval=0.1" 2
+}
+t_turbulent_cloud() {  # FFTW velocity field, barotropic EOS, gravity
+  agree cloud params/turbulent_cloud.toml "--set ic.particles=3000 --set time.max_steps=30" 2 4
+}
+
+# Restart files written on 2 ranks continue on 1 and on 4 ranks bitwise as the
+# uninterrupted run (and so does the OpenMP binary from an MPI-written file).
+t_restart_across_ranks() {
+  local s="--set ic.particles=5000 --set time.end=0.3 --set output.snapshot_interval=0.1 --set output.checkpoint_interval=0.1"
+  local d=$OUT/restart
+  # shellcheck disable=SC2086
+  serial run params/evrard.toml $Q $s --set output.dir="$d/whole" || return 1
+  # shellcheck disable=SC2086
+  mpi 2 run params/evrard.toml $Q $s --set time.end=0.1 --set output.dir="$d/first" || return 1
+  for k in 1 4 serial; do
+    mkdir -p "$d/cont_$k"
+    cp "$d/first/"* "$d/cont_$k/"
+    local file
+    file=$(ls "$d/cont_$k"/restart_*.hdf5 | tail -1)
+    if [ "$k" = serial ]; then
+      # shellcheck disable=SC2086
+      serial run params/evrard.toml $Q $s --restart "$file" || return 1
+    else
+      # shellcheck disable=SC2086
+      mpi "$k" run params/evrard.toml $Q $s --restart "$file" || return 1
+    fi
+    same "$d/whole" "$d/cont_$k" || return 1
+  done
+}
+
+# Tree gravity on 2 and 4 ranks is bitwise the same, and within the tree's accuracy of
+# direct summation on one rank (emden ic writes the forces of the initial conditions).
+t_gravity_vs_direct() {
+  local s="--set ic.particles=5000"
+  mpi 1 ic params/evrard.toml $s --set gravity.solver=\"direct\" -o "$OUT/grav_direct.hdf5" || return 1
+  for k in 2 4; do mpi "$k" ic params/evrard.toml $s -o "$OUT/grav_tree_np$k.hdf5" || return 1; done
+  $PYTHON - "$OUT/grav_direct.hdf5" "$OUT/grav_tree_np2.hdf5" "$OUT/grav_tree_np4.hdf5" <<'PY'
+import sys
+import h5py
+import numpy as np
+def acc(path):
+    with h5py.File(path, "r") as f:
+        ids = f["PartType0/ParticleIDs"][...]
+        a = f["PartType0/GravityAcceleration"][...]
+    return a[np.argsort(ids)]
+direct, t2, t4 = (acc(p) for p in sys.argv[1:4])
+assert np.array_equal(t2.view(np.uint8), t4.view(np.uint8)), "tree forces on 2 and 4 ranks differ"
+err = np.linalg.norm(t2 - direct, axis=1) / np.linalg.norm(direct, axis=1)
+med, p99 = np.median(err), np.percentile(err, 99)
+print(f"median relative error {med:.2e} (bound 1e-4), p99 {p99:.2e} (bound 1e-3)")
+# theta = 0.5 quadrupoles: README's table gives median 2.7e-5, p99 9.8e-5 at N = 1e4
+assert med < 1e-4 and p99 < 1e-3
+PY
+}
+
+# Bad input on several ranks: exit 2, one error line, and another run's folder untouched.
+t_bad_input() {
+  local log=$OUT/bad.log rc
+  mpi 2 run params/sod.toml --set sph.no_such_key=1 2>"$log"
+  rc=$?
+  [ "$rc" -eq 2 ] || { echo "exit $rc, expected 2"; return 1; }
+  [ "$(grep -c 'emden: error' "$log")" -eq 1 ] || { echo "expected one error line:"; cat "$log"; return 1; }
+  local d=$OUT/other
+  serial run params/sod.toml $Q --set ic.particles=3000 --set time.max_steps=2 --set output.dir="$d" || return 1
+  local before
+  before=$(cd "$d" && sha1sum -- * | sha1sum)
+  mpi 2 run params/sod.toml $Q --set ic.particles=3000 --set time.max_steps=2 --set output.dir="$d" 2>"$log"
+  rc=$?
+  [ "$rc" -eq 2 ] || { echo "exit $rc on another run's folder, expected 2"; return 1; }
+  grep -q "holds another run's files" "$log" || { cat "$log"; return 1; }
+  [ "$(cd "$d" && sha1sum -- * | sha1sum)" = "$before" ] || { echo "the other run's files changed"; return 1; }
+}
+
+# SIGTERM to mpirun: every rank stops at the same step with one restart file, and the
+# continued run equals the uninterrupted one.
+t_signal_stop() {
+  local s="--set ic.particles=20000 --set time.end=0.5 --set output.snapshot_interval=0.5"
+  local d=$OUT/signal
+  # shellcheck disable=SC2086
+  serial run params/evrard.toml $Q $s --set output.dir="$d/whole" || return 1
+  # shellcheck disable=SC2086
+  OMP_NUM_THREADS=1 timeout 600 mpirun --oversubscribe -np 2 "$MPI_BIN" run params/evrard.toml $Q $s \
+    --set output.dir="$d/cut" &
+  local pid=$!
+  sleep 4
+  kill -TERM "$pid"
+  wait "$pid"
+  local rc=$?
+  # (mpirun forwards the signal to every rank, which exit 143 after their checkpoint;
+  # mpirun's own status is not the ranks')
+  echo "mpirun exit status after SIGTERM: $rc"
+  if [ "$rc" -eq 0 ]; then echo "the run ended before the signal; nothing to check"; return 1; fi
+  grep -q "signal 15 at step" "$OUT/signal_stop.log" || { echo "no checkpoint message"; return 1; }
+  [ "$(ls "$d/cut"/restart_*.hdf5 | wc -l)" -eq 1 ] || { echo "expected one restart file"; return 1; }
+  local file
+  file=$(ls "$d/cut"/restart_*.hdf5 | tail -1) || return 1
+  # shellcheck disable=SC2086
+  mpi 2 run params/evrard.toml $Q $s --restart "$file" || return 1
+  $PYTHON tests/mpi/compare_runs.py "$d/whole" "$d/cut" --newest-restart
+}
+
+if ! command -v mpirun >/dev/null 2>&1; then
+  echo "mpi-test: SKIPPED: mpirun not found (make deps installs openmpi-bin)"
+  exit 0
+fi
+for t in ${MPI_TESTS:-sod sedov sedov_global evrard evrard_20_steps evrard_direct polytrope_relaxed turbulent_cloud \
+  restart_across_ranks gravity_vs_direct bad_input signal_stop}; do
+  check "$t" "t_$t"
+done
+echo
+if [ "$failed" -gt 0 ]; then echo "mpi test failures: ${failures[*]}"; fi
+echo "mpi: $passed passed, $failed failed"
+[ "$failed" -eq 0 ]
