@@ -12,6 +12,7 @@
 
 #include "ics/initial_conditions.hpp"
 #include "integrate/simulation.hpp"
+#include "io/hdf5_util.hpp"
 #include "util/build_info.hpp"
 #include "util/params.hpp"
 #include "util/signals.hpp"
@@ -93,6 +94,8 @@ void list_params() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Before any other HDF5 call: files are then written straight to disk (see create_file).
+  emden::h5::init_library();
   try {
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
       std::fputs(kUsage, stdout);

@@ -87,15 +87,34 @@ void Id::close(const std::string& what) {
 
 // ---------------------------------------------------------------- files and groups
 
+namespace {
+// HDF5's exit handler (H5_term_library) closes the files still open.  After a write that
+// failed (ENOSPC, EFBIG), HDF5 1.10's sec2 driver leaves a file that can neither be closed
+// (the close retries the failed flush) nor forgotten, and the exit handler then crashes in
+// H5F__close_cb.  With the handler off, that file is simply left to the process's exit (its
+// temporary name is unlinked by the caller).  H5dont_atexit works only before the library
+// initialises, i.e. before any other HDF5 call.
+bool exit_handler_off() {
+  static const bool off = H5dont_atexit() >= 0;
+  return off;
+}
+// Also at load time, so that every program linking this file (the unit tests, the
+// benchmarks) has the handler off before its first HDF5 call.
+[[maybe_unused]] const bool kExitHandlerOffAtLoad = exit_handler_off();
+}  // namespace
+
+void init_library() { (void)exit_handler_off(); }
+
 Id create_file(const std::string& path) {
   Id fapl(check_id(H5Pcreate(H5P_FILE_ACCESS), "H5Pcreate"));
   check_err(H5Pset_fclose_degree(fapl, H5F_CLOSE_STRONG), "H5Pset_fclose_degree");
-  // The file is assembled in memory (core driver) and written to disk as a whole on
-  // close.  With the default sec2 driver, a write that fails (ENOSPC, EFBIG) leaves
-  // HDF5 1.10 with a file it can neither close nor forget, and the library's exit handler
-  // then crashes (H5F__close_cb); a failed core-driver close releases the file cleanly.
-  // Cost: one file's size of memory while it is written.
-  check_err(H5Pset_fapl_core(fapl, 16 << 20, /*backing_store=*/1), "H5Pset_fapl_core");
+  // Written straight to disk (the default sec2 driver): no copy of the file in memory.
+  // That needs HDF5's exit handler off (init_library); a program whose first HDF5 call
+  // came before it (from another static initialiser) assembles its files in memory with the core
+  // driver instead, whose failed close releases the file cleanly, at the cost of one
+  // file's size of memory during the write.
+  if (!exit_handler_off())
+    check_err(H5Pset_fapl_core(fapl, 16 << 20, /*backing_store=*/1), "H5Pset_fapl_core");
   return Id(check_id(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl),
                      "cannot create HDF5 file"));
 }

@@ -2,7 +2,8 @@
 //
 // Every HDF5 call goes through check_id()/check_err(), which turn a failure into an
 // h5::Error carrying the innermost message of HDF5's error stack; HDF5's own printing
-// of the stack to stderr is switched off (quiet()).  Internal to src/io.
+// of the stack to stderr is switched off (quiet()).  Internal to src/io (and main, which
+// calls init_library() first).
 #pragma once
 
 #include <hdf5.h>
@@ -18,6 +19,12 @@ namespace emden::h5 {
 struct Error : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+
+// Switches HDF5's exit handler off, so that a file whose write failed (ENOSPC, EFBIG) does
+// not crash the process at exit; idempotent.  Effective only before any other HDF5 call:
+// it runs at load time and main calls it first.  Had the library started before it,
+// create_file falls back to assembling files in memory (the core driver).
+void init_library();
 
 // Switch off HDF5's automatic printing of its error stack (idempotent, cheap).
 void quiet();

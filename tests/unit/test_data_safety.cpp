@@ -337,6 +337,26 @@ TEST_F(DataSafety, FullDiskFailsTheRunAndKeepsEarlierFiles) {
   EXPECT_FALSE(fs::exists(path("a/snapshot_0002.hdf5.tmp")));
 }
 
+TEST_F(DataSafety, AFailedRestartWriteFailsTheRunAndKeepsEarlierFiles) {
+  // HDF5 files are written straight to disk (sec2 driver, HDF5's exit handler off): the
+  // biggest file failing part-way must still end the run with exit 1 and one line.
+  const std::string p = evrard();
+  ASSERT_EQ(run("run " + p + " --set time.end=0.1 --set output.dir=" + path("a")).status, 0);
+  const auto before = folder_contents(path("a"));
+  // Snapshots (~190 kB) fit under a 300 kB file-size limit, restart files (~500 kB) do not
+  // (system() runs /bin/sh, whose ulimit -f may count 512-byte blocks: 600 of them).
+  const Result r = run("run " + p + " --set time.end=0.2 --restart " + path("a/restart_0000.hdf5"),
+                       "ulimit -f 600; trap '' XFSZ; ");
+  expect_refused(r, {"restart_0001.hdf5", "File too large"}, 1);
+  EXPECT_EQ(folder_contents(path("a"))["restart_0000.hdf5"], before.at("restart_0000.hdf5"));
+  EXPECT_TRUE(fs::exists(path("a/snapshot_0002.hdf5")));
+  EXPECT_FALSE(fs::exists(path("a/restart_0001.hdf5")));
+  EXPECT_FALSE(fs::exists(path("a/restart_0001.hdf5.tmp")));
+  // The earlier restart file still continues the run.
+  const Result ok = run("run " + p + " --set time.end=0.2 --restart " + path("a/restart_0000.hdf5"));
+  EXPECT_EQ(ok.status, 0) << ok.err;
+}
+
 TEST(EnergyLog, AFailedWriteIsARunFailure) {
   // /dev/full accepts the open and fails every write with ENOSPC.
   emden::EnergyLog log;
