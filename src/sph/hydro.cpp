@@ -318,6 +318,10 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act) const
   const int n = static_cast<int>(p.size());
   std::vector<ForceRecord>& rec = records_;
   rec.resize(p.size());
+  const Vec3* pos = p.pos.data();
+  const Vec3* vel = p.vel.data();
+  const double *h = p.h.data(), *rho = p.rho.data(), *cs = p.cs.data(), *u = p.u.data();
+  const double *pressure = p.pressure.data(), *mass = p.mass.data();
   const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
 
 #pragma omp parallel
@@ -325,22 +329,15 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act) const
 #pragma omp for schedule(static)
     for (int i = 0; i < n; ++i) {
       ForceRecord& r = rec[i];
-      r.pos = p.pos[i];
-      r.vel = p.vel[i];
-      r.h = p.h[i];
-      r.hinv = 1.0 / r.h;
+      r.hinv = 1.0 / p.h[i];
       r.h4inv = r.hinv * r.hinv * r.hinv * r.hinv;
-      r.rho = p.rho[i];
-      r.cs = p.cs[i];
-      r.u = p.u[i];
-      r.pressure = p.pressure[i];
-      r.mass = p.mass[i];
-      r.q_fac = 1.0 / (p.omega[i] * r.rho * r.rho);
-      r.p_term = r.pressure * r.q_fac;
+      const double rho_i = p.rho[i];
+      r.q_fac = 1.0 / (p.omega[i] * rho_i * rho_i);
+      r.p_term = p.pressure[i] * r.q_fac;
       r.alpha = p.alpha[i];
       if (s_.balsara) {  // Balsara (1995): |div v| / (|div v| + |curl v| + 1e-4 c/h)
         const double dv = std::abs(p.divv[i]);
-        r.alpha *= dv / (dv + p.curlv[i] + 1e-4 * r.cs * r.hinv + 1e-300);
+        r.alpha *= dv / (dv + p.curlv[i] + 1e-4 * p.cs[i] * r.hinv + 1e-300);
       }
       r.zeta_om = p.zeta[i] / p.omega[i];
     }
@@ -362,18 +359,20 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act) const
       tree.candidates(gmin, gmax, group_r, true, cand);
       block.fill(cand, p);
       support2.resize(cand.size());
-      for (std::size_t k = 0; k < cand.size(); ++k) support2[k] = zeta * zeta * rec[cand[k]].h * rec[cand[k]].h;
+      for (std::size_t k = 0; k < cand.size(); ++k) support2[k] = zeta * zeta * h[cand[k]] * h[cand[k]];
       const std::size_t nc = cand.size();
 
       for (int i = group.begin; i < group.begin + group.count; ++i) {
         if (act && !act->active[i]) continue;
         const ForceRecord& a = rec[i];
+        const Vec3 pos_i = pos[i], vel_i = vel[i];
+        const double h_i = h[i], rho_i = rho[i], cs_i = cs[i], u_i = u[i], pressure_i = pressure[i];
         const int bin_i = limiter ? act->time_bin[i] : 0;
         int nb_min_bin = std::numeric_limits<int>::max();
-        const double ri2max = zeta * zeta * a.h * a.h;
+        const double ri2max = zeta * zeta * h_i * h_i;
         Vec3 acc, acc_gh;
-        double dudt_pdv = 0.0, dudt_visc = 0.0, dudt_cond = 0.0, vsig_max = a.cs;
-        block.distances(a.pos, box);
+        double dudt_pdv = 0.0, dudt_visc = 0.0, dudt_cond = 0.0, vsig_max = cs_i;
+        block.distances(pos_i, box);
         for (std::size_t k = 0; k < nc; ++k) {
           const double r2c = block.r2[k];
           const double rj2max = support2[k];
@@ -387,38 +386,39 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act) const
               atomic_min(&act->wake_bin[j], bin_i + act->limiter_levels);
           }
           const ForceRecord& b = rec[j];
-          const Vec3 d = separation(box, a.pos, b.pos);
+          const double mass_j = mass[j];
+          const Vec3 d = separation(box, pos_i, pos[j]);
           const double r2 = norm2(d);
           const double r = std::sqrt(r2);
           const double rinv = 1.0 / r;
           // grad_i W_ij(h) = F(h) * d with F = w'(q) / (h^4 r)
           const double Fi = r2 < ri2max ? kernel_.dw(r * a.hinv) * a.h4inv * rinv : 0.0;
           const double Fj = r2 < rj2max ? kernel_.dw(r * b.hinv) * b.h4inv * rinv : 0.0;
-          const Vec3 vij = a.vel - b.vel;
+          const Vec3 vij = vel_i - vel[j];
           const double vd = dot(vij, d);
           const double w = vd * rinv;  // v_ij . rhat_ij
           double qi = 0.0, qj = 0.0;
           if (w < 0.0) {
-            qi = -0.5 * a.rho * (a.alpha * a.cs - s_.beta * w) * w;
-            qj = -0.5 * b.rho * (b.alpha * b.cs - s_.beta * w) * w;
+            qi = -0.5 * rho_i * (a.alpha * cs_i - s_.beta * w) * w;
+            qj = -0.5 * rho[j] * (b.alpha * cs[j] - s_.beta * w) * w;
           }
           const double Ai = a.p_term + qi * a.q_fac;
           const double Aj = b.p_term + qj * b.q_fac;
-          acc -= (b.mass * (Ai * Fi + Aj * Fj)) * d;
-          if (s_.gravity_grad_h) acc_gh -= (b.mass * 0.5 * (a.zeta_om * Fi + b.zeta_om * Fj)) * d;
+          acc -= (mass_j * (Ai * Fi + Aj * Fj)) * d;
+          if (s_.gravity_grad_h) acc_gh -= (mass_j * 0.5 * (a.zeta_om * Fi + b.zeta_om * Fj)) * d;
           const double vdotgrad = vd * Fi;  // v_ij . grad_i W_ij(h_i)
-          dudt_pdv += b.mass * a.p_term * vdotgrad;
-          dudt_visc += b.mass * qi * a.q_fac * vdotgrad;
+          dudt_pdv += mass_j * a.p_term * vdotgrad;
+          dudt_visc += mass_j * qi * a.q_fac * vdotgrad;
           if (s_.conductivity && evolve_u) {
-            const double rhobar = 0.5 * (a.rho + b.rho);
+            const double rhobar = 0.5 * (rho_i + rho[j]);
             const double vsig_u = s_.conductivity_pressure_signal
-                                      ? std::sqrt(std::abs(a.pressure - b.pressure) / rhobar)
+                                      ? std::sqrt(std::abs(pressure_i - pressure[j]) / rhobar)
                                       : std::abs(w);
             // Fbar r = 1/2 (F_i + F_j) r  (scalar kernel derivative, negative)
             const double Fbar = 0.5 * (Fi + Fj) * r;
-            dudt_cond += b.mass * s_.alpha_u * vsig_u * (a.u - b.u) * Fbar / rhobar;
+            dudt_cond += mass_j * s_.alpha_u * vsig_u * (u_i - u[j]) * Fbar / rhobar;
           }
-          vsig_max = std::max(vsig_max, a.cs + b.cs - s_.beta * std::min(w, 0.0));
+          vsig_max = std::max(vsig_max, cs_i + cs[j] - s_.beta * std::min(w, 0.0));
         }
         // Total acceleration: hydro + gravity (computed before) + grad-h gravity term.
         p.acc_grav[i] += acc_gh;

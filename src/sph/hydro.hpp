@@ -57,16 +57,16 @@ struct DensityStats {
 };
 
 namespace hydro_detail {
-// What the force loop reads of a neighbour, packed in one cache-friendly record and
-// computed once per particle (so both members of a pair use bit-identical values and
-// the pairwise terms stay exactly antisymmetric).
+// What the force loop reads of a neighbour beyond the particle arrays: the quantities
+// derived from them, computed once per particle so that both members of a pair use
+// bit-identical values (the pairwise terms stay exactly antisymmetric).  What the arrays
+// already hold (pos, vel, h, rho, cs, u, pressure, mass) is read from them.
 struct ForceRecord {
-  Vec3 pos, vel;
-  double h, hinv, h4inv, rho, cs, u, pressure, mass;
-  double p_term;   // P / (Omega rho^2)
-  double q_fac;    // 1 / (Omega rho^2)
-  double alpha;    // viscosity coefficient (Balsara-limited if asked)
-  double zeta_om;  // zeta / Omega (gravity grad-h term)
+  double hinv, h4inv;  // 1/h, 1/h^4
+  double p_term;       // P / (Omega rho^2)
+  double q_fac;        // 1 / (Omega rho^2)
+  double alpha;        // viscosity coefficient (Balsara-limited if asked)
+  double zeta_om;      // zeta / Omega (gravity grad-h term)
 };
 }  // namespace hydro_detail
 
