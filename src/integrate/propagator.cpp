@@ -59,6 +59,7 @@ std::vector<std::size_t> Propagator::forces(Domain& d, double dt_prev, DensitySt
   std::vector<std::size_t> order;
   {
     PhaseTimer t(phases_, "tree");
+    hydro_.release_buffers();  // the force records are dead here: not beside the sort's buffers
     order = d.sync(kernel_.support());
   }
   {
@@ -267,6 +268,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
     PhaseTimer t(phases_, "tree");
     if (d.tree().empty() ||
         static_cast<double>(tl.active_since_build) >= bs.rebuild_fraction * static_cast<double>(n)) {
+      hydro_.release_buffers();  // the force records are dead here: not beside the sort's buffers
       d.sync(kernel_.support());
       tl.active_since_build = 0;
       rep.rebuilt = true;

@@ -109,7 +109,8 @@ class Hydro {
   // With an ActiveSet: its active particles, each with its own step.
   void update_viscosity_switch(Particles& p, double dt, const ActiveSet* act = nullptr) const;
 
-  // Frees the buffers kept between calls (before writing files: lower peak memory).
+  // Frees the buffers kept between calls (before writing files and tree rebuilds: lower
+  // peak memory; the next forces() allocates them again).
   void release_buffers() const {
     records_.clear();
     records_.shrink_to_fit();

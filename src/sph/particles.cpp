@@ -1,16 +1,13 @@
 #include "sph/particles.hpp"
 
-namespace emden {
+#include <algorithm>
+#include <cstring>
+#include <memory>
+#include <new>
+#include <stdexcept>
+#include <type_traits>
 
-namespace {
-template <class T>
-void apply_order(std::vector<T>& a, const std::vector<std::size_t>& order) {
-  if (a.empty()) return;
-  std::vector<T> tmp(order.size());
-  for (std::size_t k = 0; k < order.size(); ++k) tmp[k] = a[order[k]];
-  a.swap(tmp);
-}
-}  // namespace
+namespace emden {
 
 void Particles::resize(std::size_t n) {
 #define EMDEN_RESIZE_FIELD(T, name, init, doc) name.resize(n, init);
@@ -19,7 +16,22 @@ void Particles::resize(std::size_t n) {
 }
 
 void Particles::permute(const std::vector<std::size_t>& order) {
-  for_each_field([&](const char*, auto& a) { apply_order(a, order); });
+  // One scratch buffer, as large as the largest field, serves every field in turn: gather
+  // into it, copy back.  The arrays stay where they are, so a tree rebuild neither
+  // allocates (and page-faults) a fresh copy of every array nor fragments the heap.
+  std::size_t bytes = 0;
+  for_each_field([&](const char*, const auto& a) { bytes = std::max(bytes, a.size() * sizeof(a[0])); });
+  if (bytes == 0) return;
+  const std::unique_ptr<void, void (*)(void*)> scratch(::operator new(bytes), [](void* q) { ::operator delete(q); });
+  for_each_field([&](const char*, auto& a) {
+    using T = typename std::decay_t<decltype(a)>::value_type;
+    static_assert(std::is_trivially_copyable<T>::value, "particle fields are copied as bytes");
+    if (a.empty()) return;
+    if (a.size() != order.size()) throw std::logic_error("Particles::permute: field of another length");
+    T* tmp = static_cast<T*>(scratch.get());
+    for (std::size_t k = 0; k < order.size(); ++k) tmp[k] = a[order[k]];
+    std::memcpy(a.data(), tmp, order.size() * sizeof(T));
+  });
 }
 
 }  // namespace emden

@@ -102,14 +102,15 @@ void Octree::build(Particles& p, const Box& box, double kernel_support,
   radix_order(key, order);
   bool sorted = true;
   for (std::size_t i = 0; i < n && sorted; ++i) sorted = order[i] == i;
+  // The keys go into tree_key before the permutation, which then sorts them with the
+  // other arrays (no second key array).
+  p.tree_key.swap(key);
+  std::vector<std::uint64_t>().swap(key);
   if (!sorted) {
     p.permute(order);
-    std::vector<std::uint64_t> k2(n);
-    for (std::size_t i = 0; i < n; ++i) k2[i] = key[order[i]];
-    key.swap(k2);
     if (order_out) order_out->swap(order);
   }
-  p.tree_key.swap(key);
+  std::vector<std::size_t>().swap(order);
   cut(p, center, 0.5 * side, kernel_support);
 }
 
@@ -128,7 +129,11 @@ void Octree::cut(const Particles& p, const Vec3& center, double half, double ker
   root_half_ = half;
   const std::vector<std::uint64_t>& key = p.tree_key;
   const std::size_t n = p.size();
-  nodes_.reserve(2 * n / std::max(1, leaf_size_) + 16);
+  // Exactly the nodes this tree needs: no spare capacity kept over the run (and no
+  // reallocation, with old and new arrays side by side, while building).
+  const std::size_t count = count_nodes(key, 0, static_cast<int>(n), 0);
+  if (nodes_.capacity() != count) std::vector<TreeNode>().swap(nodes_);
+  nodes_.reserve(count);
   build_node(key, 0, static_cast<int>(n), 0, center, half);
   for (std::size_t i = 0; i < nodes_.size(); ++i)
     if (nodes_[i].leaf) leaves_.push_back(static_cast<int>(i));
@@ -142,6 +147,23 @@ void Octree::cut(const Particles& p, const Vec3& center, double half, double ker
     }
   }
   refit(p, kernel_support);
+}
+
+// The number of nodes build_node creates for keys [begin, end) at this level (the same
+// recursion without the nodes).
+std::size_t Octree::count_nodes(const std::vector<std::uint64_t>& keys, int begin, int end, int level) const {
+  std::size_t count = 1;
+  if ((end - begin) <= leaf_size_ || level >= kBits) return count;
+  int start = begin;
+  for (int oct = 0; oct < 8 && start < end; ++oct) {
+    const int stop = static_cast<int>(
+        std::partition_point(keys.begin() + start, keys.begin() + end,
+                             [&](std::uint64_t k) { return octant_at(k, level) <= oct; }) -
+        keys.begin());
+    if (stop > start) count += count_nodes(keys, start, stop, level + 1);
+    start = stop;
+  }
+  return count;
 }
 
 int Octree::build_node(const std::vector<std::uint64_t>& keys, int begin, int end, int level,

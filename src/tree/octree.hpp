@@ -80,6 +80,7 @@ class Octree {
  private:
   // Nodes, leaves and groups from the sorted keys in p.tree_key, then refit.
   void cut(const Particles& p, const Vec3& center, double half, double kernel_support);
+  std::size_t count_nodes(const std::vector<std::uint64_t>& keys, int begin, int end, int level) const;
   int build_node(const std::vector<std::uint64_t>& keys, int begin, int end, int level,
                  const Vec3& center, double half);
   // Gap between intervals [lo_a, hi_a] and [lo_b, hi_b] along `axis` (periodic images too).
