@@ -1,4 +1,5 @@
 // emden command line: run a simulation, write initial conditions, list parameters.
+#include <malloc.h>
 #include <omp.h>
 
 #include <unistd.h>
@@ -96,6 +97,14 @@ void list_params() {
 int main(int argc, char** argv) {
   // Before any other HDF5 call: files are then written straight to disk (see create_file).
   emden::h5::init_library();
+#ifdef M_MMAP_THRESHOLD
+  // Every allocation of 1 MiB or more (particle arrays, force records, sort buffers) is
+  // its own mapping, returned to the system when freed.  glibc's default raises this
+  // threshold to the size of each large block freed (up to 32 MiB), after which such
+  // arrays come from the heap, whose freed holes stay resident: at N = 10^6 that kept the
+  // peak RSS ~45 MB above the peak of live memory.
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+#endif
   try {
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
       std::fputs(kUsage, stdout);
