@@ -1,4 +1,5 @@
 // emden command line: run a simulation, write initial conditions, list parameters.
+#include <malloc.h>
 #include <omp.h>
 
 #include <unistd.h>
@@ -12,6 +13,7 @@
 
 #include "ics/initial_conditions.hpp"
 #include "integrate/simulation.hpp"
+#include "io/hdf5_util.hpp"
 #include "parallel/comm.hpp"
 #include "util/build_info.hpp"
 #include "util/params.hpp"
@@ -98,6 +100,16 @@ int run_main(int argc, char** argv);
 }
 
 int main(int argc, char** argv) {
+  // Before any other HDF5 call: files are then written straight to disk (see create_file).
+  emden::h5::init_library();
+#ifdef M_MMAP_THRESHOLD
+  // Every allocation of 1 MiB or more (particle arrays, force records, sort buffers) is
+  // its own mapping, returned to the system when freed.  glibc's default raises this
+  // threshold to the size of each large block freed (up to 32 MiB), after which such
+  // arrays come from the heap, whose freed holes stay resident: at N = 10^6 that kept the
+  // peak RSS ~45 MB above the peak of live memory.
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+#endif
   // With MPI every rank runs the same program on the same input; rank 0 alone writes
   // files and prints (the other ranks' output would repeat its lines).
   emden::Comm::init(&argc, &argv);
