@@ -130,9 +130,10 @@ int run_main(int argc, char** argv) {
       return 0;
     }
     if (argc >= 2 && !std::strcmp(argv[1], "--version")) {
-      std::printf("emden %s (git %s)\ncompiler: %s\nbuild flags: %s, OpenMP %d, max threads %d\n",
+      std::printf("emden %s (git %s)\ncompiler: %s\nbuild flags: %s, OpenMP %d, max threads %d, MPI %s\n",
                   emden::build_version(), emden::build_git_revision(), emden::build_compiler(),
-                  emden::build_flags(), _OPENMP, omp_get_max_threads());
+                  emden::build_flags(), _OPENMP, omp_get_max_threads(),
+                  emden::Comm::built_with_mpi() ? "yes" : "no");
       return 0;
     }
     if (argc >= 2 && !std::strcmp(argv[1], "--list-params")) {

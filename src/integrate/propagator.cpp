@@ -130,8 +130,10 @@ void Propagator::divided_forces(Domain& d, const ActiveSet* act, double dt_prev,
     }
   }
   if (divided && gravity_) {
+    // Only the potential: a_grav enters the forces loop for its own particles alone, and
+    // is sent with the forces (with the grad-h term added there).
     PhaseTimer t(phases_, "exchange");
-    d.exchange(active, {{&p.potential}, {&p.acc_grav}, {}});
+    d.exchange(active, {{&p.potential}, {}, {}});
   }
   {
     PhaseTimer t(phases_, "forces");

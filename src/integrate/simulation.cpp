@@ -309,7 +309,31 @@ Energies Simulation::energies() const {
   return e;
 }
 
+void Simulation::check_ranks_agree() const {
+  // Every rank's copy of the particles must be bitwise the same after each step.  Copies
+  // that diverged (a bug, a hardware fault) would make the ranks wait for each other in
+  // different exchanges for ever: compare a hash of the state and stop all of them.
+  const Comm& comm = domain_.comm();
+  if (comm.size() == 1) return;
+  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a
+  auto mix = [&h](const void* data, std::size_t bytes) {
+    const unsigned char* b = static_cast<const unsigned char*>(data);
+    for (std::size_t k = 0; k < bytes; ++k) h = (h ^ b[k]) * 1099511628211ULL;
+  };
+  mix(p_.pos.data(), p_.size() * sizeof(Vec3));
+  mix(p_.vel.data(), p_.size() * sizeof(Vec3));
+  mix(p_.u.data(), p_.size() * sizeof(double));
+  mix(p_.dt_allowed.data(), p_.size() * sizeof(double));
+  mix(p_.ti_end.data(), p_.size() * sizeof(std::int64_t));
+  mix(&time_, sizeof time_);
+  std::int64_t v[2] = {static_cast<std::int64_t>(h >> 1), -static_cast<std::int64_t>(h >> 1)};
+  comm.allreduce_max(v, 2);  // v[0] = max, -v[1] = min over the ranks
+  if (v[0] != -v[1])
+    throw RunFailure(at_step() + "the ranks' copies of the particles differ (an MPI exchange bug): stopping every rank");
+}
+
 void Simulation::check_finite() const {
+  check_ranks_agree();
   std::vector<std::size_t> bad, negative_u;
   const bool evolve_u = eos_.evolves_u();
   for (std::size_t i = 0; i < p_.size(); ++i) {

@@ -106,6 +106,7 @@ class Simulation {
   void write_summary_file(double wall_s) const;  // rank 0's part
   void progress_line(bool final_line);
   void check_finite() const;
+  void check_ranks_agree() const;  // MPI: every rank's particles bitwise the same
   [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;
   std::string at_step() const;  // "at step N, time t: " for failure messages
   void record_density_stats(const DensityStats& ds, std::size_t solved);
