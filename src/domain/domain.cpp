@@ -6,11 +6,28 @@
 
 namespace emden {
 
-void Domain::divide_work(const unsigned char* active, const double* cost) {
+WorkRange Domain::range(const unsigned char* active) {
+  if (comm_.size() == 1) return WorkRange{};
+  WorkRange r{begin(), end()};
+  cost_.resize(p_.size(), 0.0);
+  for (std::size_t i = r.begin; i < r.end; ++i)
+    if (!active || active[i]) cost_[i] = 0.0;
+  r.cost = cost_.data();
+  return r;
+}
+
+void Domain::divide_work(const unsigned char* active) {
   const int k = comm_.size();
   const std::size_t n = p_.size();
   cuts_.clear();
   if (k == 1) return;
+  // Measured costs where every selected particle has one; equal weights otherwise (the
+  // first evaluation, a restart).
+  cost_.resize(n, 0.0);
+  bool measured = true;
+  for (std::size_t i = 0; i < n && measured; ++i)
+    if ((!active || active[i]) && !(cost_[i] > 0)) measured = false;
+  const double* cost = measured ? cost_.data() : nullptr;
   // Candidate cuts: the starts of gravity target groups (octree-group boundaries too).
   const std::vector<int> starts = Gravity::group_starts(tree_);
   // Work up to each candidate, summed in particle order (the same on every rank).

@@ -37,7 +37,13 @@ class Domain {
   // This rank's piece of the particles (all of them on one rank), after divide_work().
   std::size_t begin() const { return cuts_.empty() ? 0 : cuts_[comm_.rank()]; }
   std::size_t end() const { return cuts_.empty() ? p_.size() : cuts_[comm_.rank() + 1]; }
-  WorkRange range() const { return comm_.size() == 1 ? WorkRange{} : WorkRange{begin(), end()}; }
+  // This rank's piece for the divided loops; with several ranks the loops also time their
+  // groups into cost() (zeroed here for the particles they are about to compute).
+  WorkRange range(const unsigned char* active);
+  // Each particle's measured cost (seconds) of its last density + gravity + forces
+  // evaluation, the same on every rank (sent with the forces' results); follows the
+  // particles when sync() reorders them.
+  std::vector<double>& cost() { return cost_; }
 
   // Sorts the particles along the Morton curve and rebuilds the octree over their current
   // positions (node support radii support_ratio * h).  Returns the permutation applied
@@ -45,13 +51,18 @@ class Domain {
   std::vector<std::size_t> sync(double support_ratio) {
     std::vector<std::size_t> order;
     tree_.build(p_, box_, support_ratio, &order);
+    if (!order.empty() && cost_.size() == order.size()) {
+      std::vector<double> c(order.size());
+      for (std::size_t k = 0; k < order.size(); ++k) c[k] = cost_[order[k]];
+      cost_.swap(c);
+    }
     return order;
   }
 
   // Cuts the pieces for the loops that follow: the particles to compute are the active
-  // ones (every particle with active = nullptr), each weighted by its share of the last
-  // measured cost (cost = nullptr: equal weights).
-  void divide_work(const unsigned char* active, const double* cost = nullptr);
+  // ones (every particle with active = nullptr), each weighted by its last measured cost
+  // (cost(); equal weights before anything was measured).
+  void divide_work(const unsigned char* active);
 
   // Every rank gets the values the other ranks computed in their pieces (the active
   // particles of each piece, or all of them) of the given per-particle arrays.
@@ -71,6 +82,7 @@ class Domain {
   Octree tree_;
   Comm comm_;
   std::vector<std::size_t> cuts_;  // size()+1 piece boundaries (empty: one piece)
+  std::vector<double> cost_;
   std::vector<double> buf_, all_;
 };
 

@@ -541,6 +541,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
     for (int g = 0; g < ngroups; ++g) {
       const gravity_detail::Group& grp = groups[g];
       if (!range.has(static_cast<std::size_t>(grp.begin))) continue;  // another rank's group
+      const GroupClock clock(range, active, grp.begin, grp.end);
       Vec3 gmin = grp.bmin, gmax = grp.bmax;
       double grs = grp.rsoft;
       targets.clear();

@@ -100,7 +100,7 @@ void Propagator::divided_forces(Domain& d, const ActiveSet* act, double dt_prev,
   const unsigned char* active = act ? act->active : nullptr;
   const bool divided = d.comm().size() > 1;
   d.divide_work(active);
-  const WorkRange range = d.range();
+  const WorkRange range = d.range(active);  // (with several ranks it times the loops' groups)
   {
     PhaseTimer t(phases_, "density");
     stats = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act, range);
@@ -141,7 +141,7 @@ void Propagator::divided_forces(Domain& d, const ActiveSet* act, double dt_prev,
   }
   if (divided) {
     PhaseTimer t(phases_, "exchange");
-    Domain::Fields f{{&p.dudt, &p.vsig_max}, {&p.acc, &p.acc_grav}, {}};
+    Domain::Fields f{{&p.dudt, &p.vsig_max, &d.cost()}, {&p.acc, &p.acc_grav}, {}};
     const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
     if (limiter) f.ints.push_back(act->neighbour_min_bin);
     d.exchange(active, f);

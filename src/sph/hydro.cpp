@@ -131,6 +131,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
     for (int gi = 0; gi < ngroups; ++gi) {
       const TreeNode& group = tree.nodes()[groups[gi]];
       if (!range.has(static_cast<std::size_t>(group.begin))) continue;  // another rank's group
+      const GroupClock clock(range, act ? act->active : nullptr, group.begin, group.begin + group.count);
       double group_r = 0.0;
       if (!act) {
         // First guess: the previous h advanced with the continuity equation, dh/dt = h div v / 3.
@@ -353,6 +354,7 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
     for (int gi = 0; gi < ngroups; ++gi) {
       const TreeNode& group = tree.nodes()[groups[gi]];
       if (!range.has(static_cast<std::size_t>(group.begin))) continue;  // another rank's group
+      const GroupClock clock(range, act ? act->active : nullptr, group.begin, group.begin + group.count);
       double group_r = 0.0;
       for (int i = group.begin; i < group.begin + group.count; ++i)
         if (!act || act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
