@@ -142,7 +142,7 @@ sanitize: $(SAN)/unit_tests
 demo: bin/emden
 	PYTHON=$(PYTHON) bash tests/demo.sh
 
-bench: bin/emden $(REL)/bench_emden
+bench: bin/emden $(REL)/bench_emden $(if $(HAVE_MPICXX),$(MPIB)/emden)
 	PYTHON=$(PYTHON) bash bench/run_bench.sh
 
 params-table: bin/emden

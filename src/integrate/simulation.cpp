@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -315,10 +316,14 @@ void Simulation::check_ranks_agree() const {
   // different exchanges for ever: compare a hash of the state and stop all of them.
   const Comm& comm = domain_.comm();
   if (comm.size() == 1) return;
-  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a
+  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a over 64-bit words (a check, not a checksum)
   auto mix = [&h](const void* data, std::size_t bytes) {
     const unsigned char* b = static_cast<const unsigned char*>(data);
-    for (std::size_t k = 0; k < bytes; ++k) h = (h ^ b[k]) * 1099511628211ULL;
+    for (std::size_t k = 0; k + 8 <= bytes; k += 8) {
+      std::uint64_t w;
+      std::memcpy(&w, b + k, 8);
+      h = (h ^ w) * 1099511628211ULL;
+    }
   };
   mix(p_.pos.data(), p_.size() * sizeof(Vec3));
   mix(p_.vel.data(), p_.size() * sizeof(Vec3));

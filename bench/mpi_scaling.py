@@ -1,0 +1,69 @@
+#!/usr/bin/env python3
+"""make bench: MPI strong scaling and communication volume (issue 13).
+
+The Evrard collapse (params/evrard.toml, default block steps) for a fixed number of steps
+from t = 0: the OpenMP binary on 1 process x 2 threads against the MPI binary
+(build/mpi/emden) on 2 and 4 ranks x 1 thread (4 oversubscribed on a 2-core machine).
+Prints wall times, their ratio to the OpenMP run, the exchange phase and the bytes each
+rank received per step (summary.json's exchange_bytes_received, rank 0's count: with the
+replicated design every rank receives about the same).  Figures only, judges nothing.
+
+Environment: BENCH_MPI_N (default "1e5"; BENCH_1E6=1 adds 1e6 with BENCH_MPI_STEPS_1E6
+steps, default 20), BENCH_MPI_STEPS (default 60).
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SERIAL = os.path.join(ROOT, "bin", "emden")
+MPI = os.path.join(ROOT, "build", "mpi", "emden")
+
+
+def run(n, steps, ranks, outdir):
+    args = ["run", os.path.join(ROOT, "params", "evrard.toml"), "--set", "ic.particles=%d" % n,
+            "--set", "time.max_steps=%d" % steps, "--set", 'output.dir="%s"' % outdir,
+            "--set", "output.snapshot_interval=0", "--set", "output.progress_interval=1e9"]
+    env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE", OMPI_ALLOW_RUN_AS_ROOT="1",
+               OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    if ranks == 0:
+        cmd = [SERIAL] + args
+        env["OMP_NUM_THREADS"] = "2"
+    else:
+        cmd = ["mpirun", "--oversubscribe", "-np", str(ranks), MPI] + args
+        env["OMP_NUM_THREADS"] = "1"
+    subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True, timeout=3600)
+    with open(os.path.join(outdir, "summary.json")) as f:
+        return json.load(f)
+
+
+def main():
+    if not (os.path.exists(MPI) and shutil.which("mpirun")):
+        print("mpi scaling: SKIPPED (no build/mpi/emden or mpirun: make deps, make build/mpi/emden)")
+        return 0
+    sizes = [(int(float(x)), int(os.environ.get("BENCH_MPI_STEPS", "60")))
+             for x in os.environ.get("BENCH_MPI_N", "1e5").split()]
+    if os.environ.get("BENCH_1E6") == "1":
+        sizes.append((1000000, int(os.environ.get("BENCH_MPI_STEPS_1E6", "20"))))
+    print("| N | steps | run | wall [s] | ratio to OpenMP | exchange phase [s] | received per rank per step [MB] |")
+    print("|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for n, steps in sizes:
+            base = None
+            for ranks in (0, 2, 4):
+                s = run(n, steps, ranks, os.path.join(tmp, "n%d_r%d" % (n, ranks)))
+                wall = s["wall_s"]
+                base = base or wall
+                what = "1 process x 2 threads (OpenMP)" if ranks == 0 else "%d ranks x 1 thread" % ranks
+                mb = s.get("exchange_bytes_received", 0) / 1e6 / max(1, s["steps"])
+                print("| %d | %d | %s | %.2f | %.2f | %.2f | %s |" % (
+                    s["particles"], s["steps"], what, wall, wall / base, s["phases"].get("exchange", 0.0),
+                    "%.2f" % mb if ranks else ""), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
