@@ -29,7 +29,8 @@ extern "C" void on_signal(int sig) {
     say("emden: second signal: stopping at once, no restart file written for the current step\n");
     _exit(128 + sig);
   }
-  const char* name = sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP" : "signal";
+  const char* name = sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP"
+                   : sig == SIGUSR1 ? "SIGUSR1" : "signal";
   say("emden: ");
   say(name);
   say(" before the first step: no checkpoint to write yet (nothing written), stopping\n");
@@ -43,7 +44,8 @@ void install_signal_handlers() {
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = SA_RESTART;
-  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
+  // SIGUSR1 as well: Open MPI's mpirun passes it on to every rank (SIGTERM it does not).
+  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGUSR1}) sigaction(sig, &sa, nullptr);
 }
 
 void defer_signals() { g_deferred = 1; }

@@ -149,26 +149,36 @@ t_bad_input() {
   [ "$(cd "$d" && sha1sum -- * | sha1sum)" = "$before" ] || { echo "the other run's files changed"; return 1; }
 }
 
-# SIGTERM to mpirun: every rank stops at the same step with one restart file, and the
-# continued run equals the uninterrupted one.
-t_signal_stop() {
+# A signal stops every rank at the same step with one restart file, and the continued run
+# equals the uninterrupted one: SIGTERM to the ranks (as a batch system sends it), and
+# SIGUSR1 to mpirun, which passes it on to them (Open MPI's mpirun does not pass SIGTERM on).
+signal_run() {  # signal_run NAME SIGNAL TARGET(ranks|mpirun)
+  local name=$1 sig=$2 target=$3
   local s="--set ic.particles=20000 --set time.end=0.5 --set output.snapshot_interval=0.5"
-  local d=$OUT/signal
+  local d=$OUT/$name
   # shellcheck disable=SC2086
   serial run params/evrard.toml $Q $s --set output.dir="$d/whole" || return 1
   # shellcheck disable=SC2086
   OMP_NUM_THREADS=1 timeout 600 mpirun --oversubscribe -np 2 "$MPI_BIN" run params/evrard.toml $Q $s \
     --set output.dir="$d/cut" &
   local pid=$!
-  sleep 4
-  kill -TERM "$pid"
+  # Signal once the run loop is under way (energy.txt has 5 rows), not after a fixed time.
+  local waited=0 rows=0
+  while [ "${rows:-0}" -lt 5 ] && [ "$waited" -lt 3000 ]; do
+    sleep 0.1
+    waited=$((waited + 1))
+    rows=$(grep -vc '^#' "$d/cut/energy.txt" 2>/dev/null)
+  done
+  local mpirun_pid
+  mpirun_pid=$(pgrep -P "$pid" -x mpirun || echo "$pid")  # (timeout's child)
+  if [ "$target" = ranks ]; then
+    kill -"$sig" $(pgrep -P "$mpirun_pid")
+  else
+    kill -"$sig" "$mpirun_pid"
+  fi
   wait "$pid"
-  local rc=$?
-  # (mpirun forwards the signal to every rank, which exit 143 after their checkpoint;
-  # mpirun's own status is not the ranks')
-  echo "mpirun exit status after SIGTERM: $rc"
-  if [ "$rc" -eq 0 ]; then echo "the run ended before the signal; nothing to check"; return 1; fi
-  grep -q "signal 15 at step" "$OUT/signal_stop.log" || { echo "no checkpoint message"; return 1; }
+  echo "exit status after SIG$sig: $? (mpirun's own; the ranks exit 128 + N)"
+  grep -q "signal [0-9]* at step" "$OUT/$name.log" || { echo "no checkpoint message"; return 1; }
   [ "$(ls "$d/cut"/restart_*.hdf5 | wc -l)" -eq 1 ] || { echo "expected one restart file"; return 1; }
   local file
   file=$(ls "$d/cut"/restart_*.hdf5 | tail -1) || return 1
@@ -176,13 +186,15 @@ t_signal_stop() {
   mpi 2 run params/evrard.toml $Q $s --restart "$file" || return 1
   $PYTHON tests/mpi/compare_runs.py "$d/whole" "$d/cut" --newest-restart
 }
+t_signal_stop() { signal_run signal_stop TERM ranks; }
+t_signal_usr1_to_mpirun() { signal_run signal_usr1_to_mpirun USR1 mpirun; }
 
 if ! command -v mpirun >/dev/null 2>&1; then
   echo "mpi-test: SKIPPED: mpirun not found (make deps installs openmpi-bin)"
   exit 0
 fi
 for t in ${MPI_TESTS:-sod sedov sedov_global evrard evrard_20_steps evrard_direct polytrope_relaxed turbulent_cloud \
-  restart_across_ranks gravity_vs_direct bad_input signal_stop}; do
+  restart_across_ranks gravity_vs_direct bad_input signal_stop signal_usr1_to_mpirun}; do
   check "$t" "t_$t"
 done
 echo
