@@ -219,6 +219,17 @@ TEST_F(DataSafety, SigkillAtARandomMomentThenRestartFromTheNewestFileIsBitwise) 
     if (n.rfind("restart_", 0) == 0 && e.path().extension() == ".hdf5" && n > newest) newest = n;
   }
   ASSERT_FALSE(newest.empty());
+  // Killed after its last restart file (at time.end: nothing left to run)?  Then what it
+  // wrote must already be the whole run.
+  std::string last;
+  for (const auto& e : fs::directory_iterator(path("full"))) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind("restart_", 0) == 0 && e.path().extension() == ".hdf5" && n > last) last = n;
+  }
+  if (newest == last) {
+    expect_same_run(path("full"), killed, "snapshot_0005.hdf5");
+    return;
+  }
   const Result r = run("run " + p + args + " --restart " + killed + "/" + newest);
   ASSERT_EQ(r.status, 0) << r.err;
   expect_same_run(path("full"), killed, "snapshot_0005.hdf5");
