@@ -82,6 +82,32 @@ Cli parse_cli(int argc, char** argv) {
   return c;
 }
 
+// Every allocation of 1 MiB or more (particle arrays, force records, sort buffers) gets its
+// own mapping, returned to the system when freed.  glibc's default raises this threshold to
+// the size of each large block freed (up to 32 MiB), after which such arrays come from the
+// heap, whose freed holes stay resident: at N = 10^6 that kept the peak RSS ~45 MB (43 B per
+// particle) above the peak of live memory.  The price is page faults whenever a temporary
+// array is allocated again (each tree rebuild): at N = 10^5 that made the Evrard run ~10%
+// slower while saving nothing that matters beside the process's fixed ~30 MB.  So it is set
+// first thing (the initial conditions and the first forces are where the holes form), and
+// runs of fewer than 2^18 particles go back to heap arrays (a fixed 32 MiB threshold, the
+// default's ceiling) once their size is known.
+void tune_allocator_early() {
+#ifdef M_MMAP_THRESHOLD
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+#endif
+}
+void tune_allocator(std::size_t particles) {
+#ifdef M_MMAP_THRESHOLD
+  if (particles < (std::size_t(1) << 18)) {
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
+    mallopt(M_TRIM_THRESHOLD, 64 << 20);  // (what the default's dynamic threshold would set)
+  }
+#else
+  (void)particles;
+#endif
+}
+
 void list_params() {
   std::printf("| key | type | default | unit | meaning |\n| --- | --- | --- | --- | --- |\n");
   for (const auto& s : emden::param_schema()) {
@@ -102,14 +128,7 @@ int run_main(int argc, char** argv);
 int main(int argc, char** argv) {
   // Before any other HDF5 call: files are then written straight to disk (see create_file).
   emden::h5::init_library();
-#ifdef M_MMAP_THRESHOLD
-  // Every allocation of 1 MiB or more (particle arrays, force records, sort buffers) is
-  // its own mapping, returned to the system when freed.  glibc's default raises this
-  // threshold to the size of each large block freed (up to 32 MiB), after which such
-  // arrays come from the heap, whose freed holes stay resident: at N = 10^6 that kept the
-  // peak RSS ~45 MB above the peak of live memory.
-  mallopt(M_MMAP_THRESHOLD, 1 << 20);
-#endif
+  tune_allocator_early();
   // With MPI every rank runs the same program on the same input; rank 0 alone writes
   // files and prints (the other ranks' output would repeat its lines).
   emden::Comm::init(&argc, &argv);
@@ -181,6 +200,7 @@ int run_main(int argc, char** argv) {
     emden::Simulation sim(params);
     if (!cli.restart.empty()) sim.restart(cli.restart);
     else sim.start(emden::make_initial_conditions(params));
+    tune_allocator(sim.particles().size());
     return sim.run();
   } catch (const emden::InputError& e) {
     std::fprintf(stderr, "emden: error: %s\n", e.what());

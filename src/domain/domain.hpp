@@ -73,6 +73,15 @@ class Domain {
   };
   void exchange(const unsigned char* active, const Fields& f);
 
+  // The block step's per-particle scratch arrays (Propagator::block_step), kept between
+  // steps so that they are not allocated (and page-faulted) anew each step.
+  struct StepArrays {
+    std::vector<unsigned char> active;
+    std::vector<double> dt_own;
+    std::vector<int> nb_min, wake;
+  };
+  StepArrays& step_arrays() { return step_; }
+
   // Bytes this rank received in exchanges since the start (the benchmark's figure).
   double bytes_received() const { return comm_.bytes_received(); }
 
@@ -84,6 +93,7 @@ class Domain {
   std::vector<std::size_t> cuts_;  // size()+1 piece boundaries (empty: one piece)
   std::vector<double> cost_;
   std::vector<double> buf_, all_;
+  StepArrays step_;
 };
 
 }  // namespace emden

@@ -320,9 +320,17 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   }
 
   // ---- 5. density, gravity and forces of the particles whose step ends at t1
-  std::vector<unsigned char> active(n);
-  std::vector<double> dt_own(n);
-  std::vector<int> nb_min(n, std::numeric_limits<int>::max()), wake(n, std::numeric_limits<int>::max());
+  // (kept in the domain between steps: fresh arrays every step would page-fault anew, since
+  // main() has every large allocation mapped and unmapped on its own)
+  Domain::StepArrays& w = d.step_arrays();
+  std::vector<unsigned char>& active = w.active;
+  std::vector<double>& dt_own = w.dt_own;
+  std::vector<int>& nb_min = w.nb_min;
+  std::vector<int>& wake = w.wake;
+  active.resize(n);
+  dt_own.resize(n);
+  nb_min.assign(n, std::numeric_limits<int>::max());
+  wake.assign(n, std::numeric_limits<int>::max());
   for (std::size_t i = 0; i < n; ++i) {
     active[i] = p.ti_end[i] == ti1;
     dt_own[i] = tl.time_of(p.ti_end[i]) - tl.time_of(p.ti_begin[i]);
