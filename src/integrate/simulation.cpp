@@ -536,9 +536,10 @@ void Simulation::restart(const std::string& file) {
 }
 
 void Simulation::open_energy_file(bool append) {
-  if (!domain_.comm().root()) return;  // rank 0 writes every file
-  energy_log_.open((fs::path(out_dir_) / "energy.txt").string(),
-                   "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max E_lost", append);
+  on_root(domain_.comm(), [&] {  // rank 0 writes every file
+    energy_log_.open((fs::path(out_dir_) / "energy.txt").string(),
+                     "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max E_lost", append);
+  });
 }
 
 void Simulation::write_energy_row() {
@@ -779,7 +780,7 @@ int Simulation::run() {
     if (const int sig = static_cast<int>(domain_.comm().max(pending_signal()))) {
       if (last_checkpoint_step_ != step_) write_checkpoint();
       write_summary(seconds_since(wall_start_));
-      energy_log_.close();
+      on_root(domain_.comm(), [&] { energy_log_.close(); });
       std::fprintf(stderr, "emden: signal %d at step %lld, time %.6g: checkpoint %s written, stopping\n", sig,
                    static_cast<long long>(step_), time_, numbered(out_dir_, "restart", checkpoint_index_ - 1).c_str());
       return 128 + sig;
@@ -789,7 +790,7 @@ int Simulation::run() {
   progress_line(true);
   const double wall = seconds_since(wall_start_);
   write_summary(wall);
-  energy_log_.close();
+  on_root(domain_.comm(), [&] { energy_log_.close(); });
   print_end_summary(wall);
   return 0;
 }
