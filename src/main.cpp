@@ -134,7 +134,7 @@ int main(int argc, char** argv) {
   emden::Comm::init(&argc, &argv);
   const emden::Comm comm = emden::Comm::world();
   if (!comm.root()) {
-    if (!std::freopen("/dev/null", "w", stdout) || !std::freopen("/dev/null", "w", stderr)) return 1;
+    if (!std::freopen("/dev/null", "w", stdout) || !std::freopen("/dev/null", "w", stderr)) emden::Comm::abort_all(1);
   }
   const int status = run_main(argc, argv);
   emden::Comm::finalize();
@@ -209,7 +209,15 @@ int run_main(int argc, char** argv) {
     std::fprintf(stderr, "emden: run failed: %s\n", e.what());
     return 1;
   } catch (const std::exception& e) {
+    // Bad input and failed runs are met by every rank alike (the same input, replicated
+    // state, files through on_root); anything else (out of memory, say) may be one rank's
+    // alone, and the others would wait for it for ever.
     std::fprintf(stderr, "emden: error: %s\n", e.what());
+    if (emden::Comm::world().size() > 1) emden::Comm::abort_all(1);
+    return 1;
+  } catch (...) {
+    std::fprintf(stderr, "emden: error: unknown exception\n");
+    if (emden::Comm::world().size() > 1) emden::Comm::abort_all(1);
     return 1;
   }
 }

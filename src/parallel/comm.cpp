@@ -1,6 +1,8 @@
 #include "parallel/comm.hpp"
 
 #include <climits>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 
@@ -31,6 +33,13 @@ void Comm::finalize() {
   MPI_Initialized(&ready);
   MPI_Finalized(&done);
   if (ready && !done) MPI_Finalize();
+}
+
+void Comm::abort_all(int status) {
+  std::fflush(stdout);
+  std::fflush(stderr);
+  MPI_Abort(MPI_COMM_WORLD, status);
+  std::exit(status);
 }
 
 Comm Comm::world() {
@@ -93,6 +102,7 @@ void Comm::barrier() const {
 bool Comm::built_with_mpi() { return false; }
 void Comm::init(int*, char***) {}
 void Comm::finalize() {}
+void Comm::abort_all(int status) { std::exit(status); }
 Comm Comm::world() { return Comm(); }
 void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const {
   if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * sizeof(double));

@@ -23,6 +23,9 @@ class Comm {
   // MPI_Init / MPI_Finalize (no-ops without MPI).  init() before any other call.
   static void init(int* argc, char*** argv);
   static void finalize();
+  // Ends every rank at once with `status` (MPI_Abort), for an error that only this rank may
+  // have met (the others would wait for it in their next exchange); exit(status) without MPI.
+  [[noreturn]] static void abort_all(int status);
   static bool built_with_mpi();
 
   int rank() const { return rank_; }

@@ -25,6 +25,8 @@ void on_root(const Comm& comm, F&& io) {
       code = 1, what = e.what();
     } catch (const std::exception& e) {
       code = 3, what = e.what();
+    } catch (...) {
+      code = 3, what = "unknown error";
     }
   }
   comm.broadcast(code);
