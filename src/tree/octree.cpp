@@ -53,6 +53,13 @@ void radix_order(const std::vector<std::uint64_t>& key, std::vector<std::size_t>
 }
 
 int octant_at(std::uint64_t key, int level) { return static_cast<int>((key >> (3 * (kBits - 1 - level))) & 7); }
+// The end of octant `oct` among keys [start, end): keys of one node share every bit above
+// `level`, so their octants at `level` are sorted.
+int octant_end(const std::vector<std::uint64_t>& keys, int start, int end, int level, int oct) {
+  return static_cast<int>(std::partition_point(keys.begin() + start, keys.begin() + end,
+                                               [&](std::uint64_t k) { return octant_at(k, level) <= oct; }) -
+                          keys.begin());
+}
 
 }  // namespace
 
@@ -156,10 +163,7 @@ std::size_t Octree::count_nodes(const std::vector<std::uint64_t>& keys, int begi
   if ((end - begin) <= leaf_size_ || level >= kBits) return count;
   int start = begin;
   for (int oct = 0; oct < 8 && start < end; ++oct) {
-    const int stop = static_cast<int>(
-        std::partition_point(keys.begin() + start, keys.begin() + end,
-                             [&](std::uint64_t k) { return octant_at(k, level) <= oct; }) -
-        keys.begin());
+    const int stop = octant_end(keys, start, end, level, oct);
     if (stop > start) count += count_nodes(keys, start, stop, level + 1);
     start = stop;
   }
@@ -181,11 +185,7 @@ int Octree::build_node(const std::vector<std::uint64_t>& keys, int begin, int en
   if (!nodes_[index].leaf) {
     int start = begin;
     for (int oct = 0; oct < 8 && start < end; ++oct) {
-      // Keys in [begin, end) share all bits above this level, so octants are sorted.
-      const int stop = static_cast<int>(
-          std::partition_point(keys.begin() + start, keys.begin() + end,
-                               [&](std::uint64_t k) { return octant_at(k, level) <= oct; }) -
-          keys.begin());
+      const int stop = octant_end(keys, start, end, level, oct);
       if (stop > start) {
         const double q = 0.5 * half;
         const Vec3 c(center.x + ((oct & 4) ? q : -q), center.y + ((oct & 2) ? q : -q),
