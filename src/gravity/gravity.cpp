@@ -453,25 +453,26 @@ void group_children(const std::vector<TreeNode>& nodes, const std::vector<Gravit
 }
 }  // namespace
 
-void Gravity::make_groups(const Octree& tree) {
-  const std::vector<TreeNode>& nodes = tree.nodes();
-  groups_.clear();
+namespace {
+// Every target group of the tree, in order (rsoft from mom, or 0 without it).
+void all_groups(const std::vector<TreeNode>& nodes, const std::vector<Gravity::NodeMoments>* mom,
+                std::vector<gravity_detail::Group>& groups) {
+  groups.clear();
   if (nodes.empty()) return;
   if (nodes[0].leaf || nodes[0].count <= kGroup)
-    groups_.push_back({nodes[0].begin, nodes[0].begin + nodes[0].count, nodes[0].bmin, nodes[0].bmax, moments_[0].rsoft});
+    groups.push_back({nodes[0].begin, nodes[0].begin + nodes[0].count, nodes[0].bmin, nodes[0].bmax,
+                      mom ? (*mom)[0].rsoft : 0.0});
   else
-    group_children(nodes, &moments_, 0, groups_);
+    group_children(nodes, mom, 0, groups);
 }
+}  // namespace
+
+void Gravity::make_groups(const Octree& tree) { all_groups(tree.nodes(), &moments_, groups_); }
 
 std::vector<int> Gravity::group_starts(const Octree& tree) {
-  const std::vector<TreeNode>& nodes = tree.nodes();
   std::vector<gravity_detail::Group> groups;
+  all_groups(tree.nodes(), nullptr, groups);
   std::vector<int> starts;
-  if (nodes.empty()) return starts;
-  if (nodes[0].leaf || nodes[0].count <= kGroup)
-    groups.push_back({nodes[0].begin, nodes[0].begin + nodes[0].count, nodes[0].bmin, nodes[0].bmax, 0.0});
-  else
-    group_children(nodes, nullptr, 0, groups);
   starts.reserve(groups.size());
   for (const auto& g : groups) starts.push_back(g.begin);
   return starts;

@@ -201,10 +201,6 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
   }
 }
 
-void Propagator::active_forces(Domain& d, const ActiveSet& act, DensityStats& stats) const {
-  divided_forces(d, &act, 0.0, stats);
-}
-
 BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const BlockSettings& bs,
                                        DensityStats& stats) const {
   Particles& p = d.particles();
@@ -342,7 +338,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   act.limiter_levels = bs.limiter_levels;
   act.neighbour_min_bin = nb_min.data();
   act.wake_bin = wake.data();
-  active_forces(d, act, stats);
+  divided_forces(d, &act, 0.0, stats);
 
   PhaseTimer t(phases_, "integrate");
   // ---- 6. wake-ups: a particle whose neighbour's step is more than the limiter factor

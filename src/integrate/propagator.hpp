@@ -50,8 +50,6 @@ class Propagator {
 
  private:
   void check_support_fits_box(const Domain& d) const;
-  // density -> switch -> gravity -> forces for the active particles of `act`.
-  void active_forces(Domain& d, const ActiveSet& act, DensityStats& stats) const;
   // density -> switch -> gravity -> forces for every particle (act = nullptr, global
   // step dt_prev) or the active ones, each loop divided between the ranks (Domain) and
   // followed by the exchange of its results.
