@@ -7,6 +7,12 @@
 //                                     (adaptive softening) and on 10 Plummer clumps;
 //                                     --all adds the relative criterion and the cell-side
 //                                     node size for comparison
+//   bench_emden gravity-accuracy --file SNAPSHOT [--sample K]
+//                                     the same errors on a snapshot's particles (h from
+//                                     SmoothingLength), against direct summation for K
+//                                     targets (default 4000, every N/K-th particle), for
+//                                     theta 0.3-0.7 and the relative criterion, with the
+//                                     time of one tree call
 //   bench_emden gravity-step [--plummer N | --file SNAPSHOT] [--reps R] [--theta T]
 //                                     one force evaluation (tree build + gravity) on a
 //                                     centrally concentrated set: a Plummer sphere (a = 0.05,
@@ -205,9 +211,69 @@ int bench_gravity(int argc, char** argv) {
   return 0;
 }
 
+namespace {
+// Tree errors on a snapshot's particles, against direct summation for a sample of targets.
+int accuracy_on_file(const std::string& file, std::size_t sample) {
+  const Kernel K("cubic");
+  Particles base = read_initial_conditions(file).particles;
+  const std::size_t n = base.size();
+  Octree tree;
+  tree.build(base, Box{}, K.support());  // permutes base into tree order
+  const std::size_t stride = std::max<std::size_t>(1, n / std::max<std::size_t>(1, sample));
+  std::vector<unsigned char> pick(n, 0);
+  std::vector<std::size_t> picked;
+  for (std::size_t i = 0; i < n; i += stride) {
+    pick[i] = 1;
+    picked.push_back(i);
+  }
+  Particles ref = base;
+  Gravity(K, GravitySettings{}).compute_direct(ref, pick.data());
+  std::printf("Tree force error on %s, N = %zu, %zu targets against direct summation, %d threads\n\n", file.c_str(),
+              n, picked.size(), omp_get_max_threads());
+  std::printf("| criterion | median | 99th pct | max | interactions/particle | s per call |\n|---|---|---|---|---|---|\n");
+  auto row = [&](const char* crit, const GravitySettings& s) {
+    Gravity g(K, s);
+    Particles q = base;
+    if (s.relative) g.compute(q, tree);  // the previous call's |a| for the criterion
+    const double t0 = now();
+    const GravityStats st = g.compute(q, tree);
+    const double dt = now() - t0;
+    std::vector<double> e;
+    for (std::size_t i : picked) e.push_back(norm(q.acc_grav[i] - ref.acc_grav[i]) / norm(ref.acc_grav[i]));
+    std::sort(e.begin(), e.end());
+    std::printf("| %s | %.2e | %.2e | %.2e | %.0f | %.3f |\n", crit, e[e.size() / 2],
+                e[static_cast<std::size_t>(0.99 * (e.size() - 1))], e.back(), st.interactions_per_particle, dt);
+    std::fflush(stdout);
+  };
+  for (double th : {0.3, 0.4, 0.5, 0.6, 0.7}) {
+    GravitySettings s;
+    s.theta = th;
+    char crit[64];
+    std::snprintf(crit, sizeof crit, "theta = %.1f", th);
+    row(crit, s);
+  }
+  for (double tol : {0.0002, 0.0005, 0.001, 0.002, 0.005}) {
+    GravitySettings s;
+    s.relative = true;
+    s.error_tolerance = tol;
+    char crit[64];
+    std::snprintf(crit, sizeof crit, "relative %.4f", tol);
+    row(crit, s);
+  }
+  return 0;
+}
+}  // namespace
+
 int bench_gravity_accuracy(int argc, char** argv) {
   bool all = false;
-  for (int i = 1; i < argc; ++i) all = all || std::strcmp(argv[i], "--all") == 0;
+  std::string file;
+  std::size_t sample = 4000;
+  for (int i = 1; i < argc; ++i) {
+    all = all || std::strcmp(argv[i], "--all") == 0;
+    if (std::strcmp(argv[i], "--file") == 0 && i + 1 < argc) file = argv[++i];
+    else if (std::strcmp(argv[i], "--sample") == 0 && i + 1 < argc) sample = static_cast<std::size_t>(std::atof(argv[++i]));
+  }
+  if (!file.empty()) return accuracy_on_file(file, sample);
   const Kernel K("cubic");
   const std::size_t n = 10000;
   struct Set {

@@ -45,19 +45,9 @@
 
 #include <omp.h>
 
-// AVX2 and AVX-512 copies of the inner loops, chosen at run time (GCC on x86-64).
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define EMDEN_GRAVITY_MULTI_ISA 1
-#include <immintrin.h>
-#else
-#define EMDEN_GRAVITY_MULTI_ISA 0
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
-#endif
+#include "util/simd_level.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cstddef>
 #include <cmath>
 #include <limits>
@@ -220,7 +210,7 @@ namespace gravity_simd_base {
 #pragma GCC pop_options
 #endif
 
-#if EMDEN_GRAVITY_MULTI_ISA
+#if EMDEN_MULTI_ISA
 #pragma GCC push_options
 #pragma GCC target("avx2")
 #pragma GCC optimize("fp-contract=off")
@@ -249,17 +239,6 @@ struct SimdOps {
   void (*multipoles)(const double*, int, const int*, int, Targets&);
 };
 
-int detect_simd_level() {
-#if EMDEN_GRAVITY_MULTI_ISA
-  __builtin_cpu_init();
-  if (__builtin_cpu_supports("avx512f")) return 2;
-  if (__builtin_cpu_supports("avx2")) return 1;
-#endif
-  return 0;
-}
-
-std::atomic<int> g_simd_level{-1};  // -1: not chosen yet (then: the best available)
-
 inline void push_range(std::vector<int>& v, int begin, int end) {
   if (!v.empty() && v.back() == begin) {  // contiguous with the previous range: extend it
     v.back() = end;
@@ -270,8 +249,8 @@ inline void push_range(std::vector<int>& v, int begin, int end) {
 }
 
 SimdOps simd_ops() {
-#if EMDEN_GRAVITY_MULTI_ISA
-  const int level = gravity_detail::simd_level();
+#if EMDEN_MULTI_ISA
+  const int level = simd::level();
   if (level >= 2) return {gravity_simd_avx512::newton, gravity_simd_avx512::soft, gravity_simd_avx512::multipoles};
   if (level == 1) return {gravity_simd_avx2::newton, gravity_simd_avx2::soft, gravity_simd_avx2::multipoles};
 #endif
@@ -279,18 +258,6 @@ SimdOps simd_ops() {
 }
 
 }  // namespace
-
-namespace gravity_detail {
-int max_simd_level() {
-  static const int level = detect_simd_level();
-  return level;
-}
-int simd_level() {
-  const int level = g_simd_level.load(std::memory_order_relaxed);
-  return level >= 0 ? level : max_simd_level();
-}
-void set_simd_level(int level) { g_simd_level = std::max(0, std::min(level, max_simd_level())); }
-}  // namespace gravity_detail
 
 GravitySettings GravitySettings::from_params(const Params& params) {
   GravitySettings s;

@@ -74,11 +74,6 @@ struct SoftKernel {
   int fdeg[kMaxSeg], pdeg[kMaxSeg];
   double fc[kMaxSeg][Poly::kMaxDegree + 1], pc[kMaxSeg][Poly::kMaxDegree + 1];
 };
-// Instruction set of the tree's inner loops: 0 SSE2, 1 AVX2, 2 AVX-512.  All give bitwise
-// identical results; the default is the best the CPU supports.  For tests and benchmarks.
-int simd_level();
-int max_simd_level();
-void set_simd_level(int level);  // clamped to [0, max_simd_level()]
 }  // namespace gravity_detail
 
 struct GravitySettings {

@@ -11,67 +11,7 @@
 // every copy with -ffp-contract=off), so the results are bitwise identical for every
 // vector width and instruction set.
 
-typedef double vd2 __attribute__((vector_size(16)));
-#if EMDEN_SIMD_MAX >= 4
-typedef double vd4 __attribute__((vector_size(32)));
-#endif
-#if EMDEN_SIMD_MAX >= 8
-typedef double vd8 __attribute__((vector_size(64)));
-#endif
-
-#if defined(__SSE2__)
-inline vd2 vsqrt(vd2 v) { return (vd2)_mm_sqrt_pd((__m128d)v); }
-#else
-inline vd2 vsqrt(vd2 v) { return vd2{__builtin_sqrt(v[0]), __builtin_sqrt(v[1])}; }
-#endif
-#if EMDEN_SIMD_MAX >= 4
-inline vd4 vsqrt(vd4 v) { return (vd4)_mm256_sqrt_pd((__m256d)v); }
-#endif
-#if EMDEN_SIMD_MAX >= 8
-// (maskz: GCC 12's _mm512_sqrt_pd trips -Wmaybe-uninitialized on its undefined source)
-inline vd8 vsqrt(vd8 v) { return (vd8)_mm512_maskz_sqrt_pd(0xFF, (__m512d)v); }
-#endif
-
-template <class V>
-inline V vload(const double* p) {
-  V v;
-  __builtin_memcpy(&v, p, sizeof v);
-  return v;
-}
-template <class V>
-inline void vadd_store(double* p, V v) {
-  V a;
-  __builtin_memcpy(&a, p, sizeof a);
-  a += v;
-  __builtin_memcpy(p, &a, sizeof a);
-}
-// Broadcast (not V{} + a: that costs a scalar add per call, 0 + a being inexact for a = -0).
-template <class V>
-struct VSet;
-template <>
-struct VSet<vd2> {
-#if defined(__SSE2__)
-  static vd2 get(double a) { return (vd2)_mm_set1_pd(a); }
-#else
-  static vd2 get(double a) { return vd2{a, a}; }
-#endif
-};
-#if EMDEN_SIMD_MAX >= 4
-template <>
-struct VSet<vd4> {
-  static vd4 get(double a) { return (vd4)_mm256_set1_pd(a); }
-};
-#endif
-#if EMDEN_SIMD_MAX >= 8
-template <>
-struct VSet<vd8> {
-  static vd8 get(double a) { return (vd8)_mm512_set1_pd(a); }
-};
-#endif
-template <class V>
-inline V vset(double a) {
-  return VSet<V>::get(a);
-}
+#include "util/simd_vec.inc"
 
 // Newtonian particle ranges [r[2k], r[2k+1]): a += m d / r^3, pot += m / r (d = x_j - x_t).
 template <class V>
@@ -99,33 +39,6 @@ inline void newton_block(const double* __restrict pos, const double* __restrict 
   vadd_store(T.ay + t, ay);
   vadd_store(T.az + t, az);
   vadd_store(T.pot + t, pot);
-}
-
-// Possibly softened particle ranges.  The pairs beyond both softening radii,
-// r >= zeta max(eps_t, eps_j) with r > 0, are summed here as Newtonian; each other pair
-// (inside a softening radius, or the target itself) is queued (soft_pair_push) for the
-// SIMD kernel evaluation and accumulated separately, so each target's far and softened
-// sums both run in list order.
-// Lane bits of a comparison mask (all ones / all zeros per lane).
-#if EMDEN_SIMD_MAX == 8
-template <class M>
-inline unsigned mask_bits(M m, vd8*) {
-  return _mm512_cmpneq_epi64_mask((__m512i)m, _mm512_setzero_si512());
-}
-#endif
-#if EMDEN_SIMD_MAX >= 4
-template <class M>
-inline unsigned mask_bits(M m, vd4*) {
-  return static_cast<unsigned>(_mm256_movemask_pd((__m256d)m));
-}
-#endif
-template <class M>
-inline unsigned mask_bits(M m, vd2*) {
-#if defined(__SSE2__)
-  return static_cast<unsigned>(_mm_movemask_pd((__m128d)m));
-#else
-  return (m[0] ? 1u : 0u) | (m[1] ? 2u : 0u);
-#endif
 }
 
 // Kernel::force_pot(r / h) scaled to a pair's separation as in softened_pair's one():
@@ -202,6 +115,11 @@ inline void soft_flush(const SoftContext& c, Targets& T) {
   soft_pairs_accumulate(c, T);
 }
 
+// Possibly softened particle ranges.  The pairs beyond both softening radii,
+// r >= zeta max(eps_t, eps_j) with r > 0, are summed here as Newtonian; each other pair
+// (inside a softening radius, or the target itself) is queued (soft_pair_push) for the
+// SIMD kernel evaluation and accumulated separately, so each target's far and softened
+// sums both run in list order.
 template <class V>
 inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t, int t1) {
   const V x0 = vload<V>(T.x + t), y0 = vload<V>(T.y + t), z0 = vload<V>(T.z + t);

@@ -1,10 +1,32 @@
 #include "sph/hydro.hpp"
 
+#include "util/simd_level.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 namespace emden {
+
+hydro_detail::KernelPolys::KernelPolys(const Kernel& kernel) : zeta(kernel.support()) {
+  const std::vector<Kernel::PairSegment> segs = kernel.pair_segments();
+  nseg = static_cast<int>(segs.size());
+  if (nseg < 1 || nseg > kMaxSeg) throw std::logic_error("KernelPolys: unexpected kernel segments");
+  for (int s = 0; s < nseg; ++s) {
+    hi[s] = segs[s].hi;
+    wdeg[s] = segs[s].w.degree;
+    dwdeg[s] = segs[s].dw.degree;
+    pdeg[s] = segs[s].pot.degree;
+    fdeg[s] = segs[s].force.degree;
+    for (int d = 0; d <= Poly::kMaxDegree; ++d) {
+      w[s][d] = segs[s].w.c[d];
+      dw[s][d] = segs[s].dw.c[d];
+      pot[s][d] = segs[s].pot.c[d];
+      force[s][d] = segs[s].force.c[d];
+    }
+  }
+}
 
 HydroSettings HydroSettings::from_params(const Params& params, const Kernel& kernel) {
   HydroSettings s;
@@ -33,51 +55,59 @@ HydroSettings HydroSettings::from_params(const Params& params, const Kernel& ker
 
 namespace {
 
-// Separation x_i - x_j, minimum image in periodic boxes.
-inline Vec3 separation(const Box& box, const Vec3& a, const Vec3& b) {
-  return box.periodic ? box.separation(a, b) : a - b;
-}
+// Neighbours of one particle (the candidates within a radius), structure of arrays padded
+// to whole vectors, with what the density sums read of them; and the per-pair terms of the
+// last evaluation, summed afterwards in list order.
+constexpr int kPad = 8;  // the widest vector, in doubles: lists are padded to it
+struct NearList {
+  std::vector<double> dx, dy, dz, r2, m, gm, vx, vy, vz;  // gm: mass, 0 for the particle itself
+  std::vector<int> j;
+  std::vector<double> t_rho, t_drho, t_divv, t_cx, t_cy, t_cz, t_g;
+  int n = 0;
+  void reserve(std::size_t cap) {
+    cap += kPad;
+    if (dx.size() >= cap) return;
+    for (auto* v : {&dx, &dy, &dz, &r2, &m, &gm, &vx, &vy, &vz, &t_rho, &t_drho, &t_divv, &t_cx, &t_cy, &t_cz, &t_g})
+      v->resize(cap);
+    j.resize(cap);
+  }
+};
 
-// Candidate neighbours of a group copied into contiguous coordinate arrays, so that the
-// distance test against each particle of the group is a loop the compiler vectorises.
+// Candidate neighbours of a group copied into contiguous coordinate arrays (padded to
+// whole vectors with far-away points), for the vectorised distance tests (near_select).
 struct CandidateBlock {
   std::vector<int> index;
-  std::vector<double> x, y, z, r2;
+  std::vector<double> x, y, z;
+  int n = 0;
 
   void fill(const std::vector<int>& cand, const Particles& p) {
-    index = cand;
-    const std::size_t n = cand.size();
-    x.resize(n); y.resize(n); z.resize(n); r2.resize(n);
-    for (std::size_t k = 0; k < n; ++k) {
+    n = static_cast<int>(cand.size());
+    index.assign(cand.begin(), cand.end());
+    index.resize(n + kPad, -1);
+    x.resize(n + kPad); y.resize(n + kPad); z.resize(n + kPad);
+    for (int k = 0; k < n; ++k) {
       const Vec3& q = p.pos[cand[k]];
       x[k] = q.x; y[k] = q.y; z[k] = q.z;
     }
-  }
-  // r2[k] = |x - x_k|^2 under the minimum image (branch-free, vectorisable).
-  void distances(const Vec3& xi, const Box& box) {
-    const std::size_t n = index.size();
-    double* __restrict out = r2.data();
-    const double* __restrict px = x.data();
-    const double* __restrict py = y.data();
-    const double* __restrict pz = z.data();
-    if (!box.periodic) {
-      for (std::size_t k = 0; k < n; ++k) {
-        const double dx = xi.x - px[k], dy = xi.y - py[k], dz = xi.z - pz[k];
-        out[k] = dx * dx + dy * dy + dz * dz;
-      }
-      return;
-    }
-    const Vec3 L = box.size();
-    const double hx = 0.5 * L.x, hy = 0.5 * L.y, hz = 0.5 * L.z;
-    for (std::size_t k = 0; k < n; ++k) {
-      double dx = xi.x - px[k], dy = xi.y - py[k], dz = xi.z - pz[k];
-      dx += (dx > hx ? -L.x : 0.0) + (dx < -hx ? L.x : 0.0);
-      dy += (dy > hy ? -L.y : 0.0) + (dy < -hy ? L.y : 0.0);
-      dz += (dz > hz ? -L.z : 0.0) + (dz < -hz ? L.z : 0.0);
-      out[k] = dx * dx + dy * dy + dz * dz;
-    }
+    for (int k = n; k < n + kPad; ++k) x[k] = y[k] = z[k] = 1e150;  // r^2 ~ 1e300: never near
   }
 };
+
+// The periodic box's size for the minimum image (zero: open boundaries).
+struct Image {
+  double L[3] = {0, 0, 0}, half[3] = {0, 0, 0};
+  bool periodic = false;
+  explicit Image(const Box& box) : periodic(box.periodic) {
+    if (!periodic) return;
+    const Vec3 s = box.size();
+    for (int k = 0; k < 3; ++k) L[k] = s[k], half[k] = 0.5 * s[k];
+  }
+};
+// x_i - x_j component under the minimum image, branch-free: the same operations as the
+// vectorised copy in hydro_simd.inc (near_select), so both agree bit for bit.
+inline double image(double d, const Image& im, int k) {
+  return im.periodic ? d + ((d > im.half[k] ? -im.L[k] : 0.0) + (d < -im.half[k] ? im.L[k] : 0.0)) : d;
+}
 
 // Bounding box of a group's active particles (block steps: the candidate search need not
 // cover the inactive ones).
@@ -100,6 +130,135 @@ struct DensitySums {
   Vec3 curl;
   int n = 0;
 };
+using DensitySumsFn = DensitySums (*)(const hydro_detail::KernelPolys&, NearList&, const Vec3&, double);
+// The candidates of a block near x_i, their block indices into out (see hydro_simd.inc).
+using NearSelectFn = int (*)(const CandidateBlock&, const double*, const Vec3&, const Image&, double, int, int*);
+
+// The interacting neighbours of one particle in the force loop (r < zeta max(h_i, h_j)),
+// structure of arrays padded to whole vectors: what the pair terms read of each neighbour,
+// and the terms (summed afterwards in list order).
+struct PairList {
+  std::vector<double> dx, dy, dz, r2, s2, m, vx, vy, vz, rho, cs, u, P, hinv, h4inv, pterm, qfac, alpha, zom;
+  std::vector<double> t_ax, t_ay, t_az, t_gx, t_gy, t_gz, t_pdv, t_visc, t_cond, t_vsig;
+  std::vector<int> k;  // candidate index
+  int n = 0;
+  void reserve(std::size_t cap) {
+    cap += kPad;
+    if (dx.size() >= cap) return;
+    for (auto* v : {&dx, &dy, &dz, &r2, &s2, &m, &vx, &vy, &vz, &rho, &cs, &u, &P, &hinv, &h4inv, &pterm, &qfac, &alpha,
+                    &zom, &t_ax, &t_ay, &t_az, &t_gx, &t_gy, &t_gz, &t_pdv, &t_visc, &t_cond, &t_vsig})
+      v->resize(cap);
+    k.resize(cap);
+  }
+};
+
+// What the pair terms read of particle i and of the settings.
+struct ForceTarget {
+  double hinv, h4inv, pterm, qfac, alpha, zom;  // i's ForceRecord
+  double s2;                                    // (zeta h_i)^2
+  double rho, cs, u, P;
+  Vec3 vel;
+  double beta, alpha_u;
+  bool grad_h, conduct, pressure_signal;
+};
+using ForceTermsFn = void (*)(const hydro_detail::KernelPolys&, const ForceTarget&, PairList&);
+
+// A kernel's shape: segment count and polynomial degrees (at most these) of w, w', the
+// softened potential and force, fixed at compile time so that the evaluation is
+// straight-line code.  One per built-in kernel (sph/kernel.cpp): cubic, quartic, quintic,
+// Wendland C2, C4, C6; a new kernel needs its line here (shape_id says so).
+template <int NSeg, int DW, int DDW, int DP, int DF>
+struct Shape {
+  static constexpr int kSeg = NSeg, kDW = DW, kDDW = DDW, kDP = DP, kDF = DF;
+  using type = Shape;
+  static bool matches(const hydro_detail::KernelPolys& K) {
+    if (K.nseg != NSeg) return false;
+    for (int s = 0; s < NSeg; ++s)
+      if (K.wdeg[s] > DW || K.dwdeg[s] > DDW || K.pdeg[s] > DP || K.fdeg[s] > DF) return false;
+    return true;
+  }
+};
+template <int I> struct ShapeAt;
+template <> struct ShapeAt<0> : Shape<2, 3, 2, 5, 4> {};
+template <> struct ShapeAt<1> : Shape<3, 4, 3, 6, 5> {};
+template <> struct ShapeAt<2> : Shape<3, 5, 4, 7, 6> {};
+template <> struct ShapeAt<3> : Shape<1, 5, 4, 7, 6> {};
+template <> struct ShapeAt<4> : Shape<1, 8, 7, 10, 9> {};
+template <> struct ShapeAt<5> : Shape<1, 11, 10, 13, 12> {};
+constexpr int kShapes = 6;
+
+int shape_id(const hydro_detail::KernelPolys& K) {
+  if (ShapeAt<0>::matches(K)) return 0;
+  if (ShapeAt<1>::matches(K)) return 1;
+  if (ShapeAt<2>::matches(K)) return 2;
+  if (ShapeAt<3>::matches(K)) return 3;
+  if (ShapeAt<4>::matches(K)) return 4;
+  if (ShapeAt<5>::matches(K)) return 5;
+  throw std::logic_error("Hydro: the kernel's polynomial shape is not in hydro.cpp's list (ShapeAt)");
+}
+
+}  // namespace
+
+// ---- Vectorised pair loops, one copy per instruction set (see hydro_simd.inc).  Identical
+// results need identical operations in every copy: no fused multiply-add contraction.
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+namespace hydro_simd_base {
+#define EMDEN_SIMD_MAX 2
+#include "sph/hydro_simd.inc"
+#undef EMDEN_SIMD_MAX
+}  // namespace hydro_simd_base
+#pragma GCC pop_options
+#if EMDEN_MULTI_ISA
+#pragma GCC push_options
+#pragma GCC target("avx2")
+#pragma GCC optimize("fp-contract=off")
+namespace hydro_simd_avx2 {
+#define EMDEN_SIMD_MAX 4
+#include "sph/hydro_simd.inc"
+#undef EMDEN_SIMD_MAX
+}  // namespace hydro_simd_avx2
+#pragma GCC pop_options
+#pragma GCC push_options
+#pragma GCC target("avx512f")
+#pragma GCC optimize("fp-contract=off")
+namespace hydro_simd_avx512 {
+#define EMDEN_SIMD_MAX 8
+#include "sph/hydro_simd.inc"
+#undef EMDEN_SIMD_MAX
+}  // namespace hydro_simd_avx512
+#pragma GCC pop_options
+#endif
+
+namespace {
+DensitySumsFn density_sums_fn(const hydro_detail::KernelPolys& K, bool grav) {
+  const int shape = shape_id(K);
+#if EMDEN_MULTI_ISA
+  const int level = simd::level();
+  if (level >= 2) return hydro_simd_avx512::density_fn(shape, grav);
+  if (level == 1) return hydro_simd_avx2::density_fn(shape, grav);
+#endif
+  return hydro_simd_base::density_fn(shape, grav);
+}
+
+NearSelectFn near_select_fn(bool forces, bool periodic) {
+#if EMDEN_MULTI_ISA
+  const int level = simd::level();
+  if (level >= 2) return hydro_simd_avx512::select_fn(forces, periodic);
+  if (level == 1) return hydro_simd_avx2::select_fn(forces, periodic);
+#endif
+  return hydro_simd_base::select_fn(forces, periodic);
+}
+
+ForceTermsFn force_terms_fn(const hydro_detail::KernelPolys& K) {
+  const int shape = shape_id(K);
+#if EMDEN_MULTI_ISA
+  const int level = simd::level();
+  if (level >= 2) return hydro_simd_avx512::forces_fn(shape);
+  if (level == 1) return hydro_simd_avx2::forces_fn(shape);
+#endif
+  return hydro_simd_base::forces_fn(shape);
+}
 
 }  // namespace
 
@@ -113,20 +272,19 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   const int max_evals = std::max(1, s_.h_max_iterations);
   std::vector<int> unconverged;  // particle indices (merged from the threads, then sorted)
 
+  // The pair sums for this kernel's shape, the gravity term and the CPU (once per call).
+  const DensitySumsFn sums_fn = density_sums_fn(polys_, s_.gravity_grad_h);
+  const NearSelectFn select_near = near_select_fn(false, box.periodic);
+  const Image image_of(box);
+
 #pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh, total_unconv, total_solved) \
     reduction(max : max_iter)
   {
     std::vector<int> my_unconverged;
-    struct Near {
-      Vec3 d;  // x_i - x_j (minimum image)
-      double r2;
-      int j;
-    };
     std::vector<int> group_cand, own_cand;
     CandidateBlock group_block, own_block;
-    std::vector<Near> near;
+    NearList near;
     group_cand.reserve(1024);
-    near.reserve(512);
 #pragma omp for schedule(dynamic, 4)
     for (int gi = 0; gi < ngroups; ++gi) {
       const TreeNode& group = tree.nodes()[groups[gi]];
@@ -159,17 +317,37 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
         const Vec3 xi = p.pos[i];
         const double mi = p.mass[i];
         double near_r = 0.0;
-        // Particles within `radius` of i, with their separations, from a candidate block.
+        // Particles within `radius` of i, with their separations, from a candidate block
+        // (kept in candidate order; the compaction is branch-free).
         auto gather = [&](double radius, CandidateBlock& block) {
-          near.clear();
           const double r2max = radius * radius;
-          block.distances(xi, box);
-          const std::size_t nc = block.index.size();
-          for (std::size_t k = 0; k < nc; ++k) {
-            if (block.r2[k] >= r2max) continue;
-            const int j = block.index[k];
-            near.push_back({separation(box, xi, p.pos[j]), block.r2[k], j});
+          near.reserve(block.n);
+          const int m = select_near(block, nullptr, xi, image_of, r2max, -1, near.j.data());
+          for (int t = 0; t < m; ++t) {
+            const int k = near.j[t];
+            const double dx = image(xi.x - block.x[k], image_of, 0), dy = image(xi.y - block.y[k], image_of, 1),
+                         dz = image(xi.z - block.z[k], image_of, 2);
+            near.dx[t] = dx;
+            near.dy[t] = dy;
+            near.dz[t] = dz;
+            near.r2[t] = dx * dx + dy * dy + dz * dz;
+            near.j[t] = block.index[k];
           }
+          for (int k = 0; k < m; ++k) {
+            const int j = near.j[k];
+            near.m[k] = p.mass[j];
+            near.gm[k] = j == i ? 0.0 : p.mass[j];
+            near.vx[k] = p.vel[j].x;
+            near.vy[k] = p.vel[j].y;
+            near.vz[k] = p.vel[j].z;
+          }
+          for (int k = m; k < m + kPad; ++k) {  // padding: beyond every support, no mass
+            near.dx[k] = near.dy[k] = near.dz[k] = 0.0;
+            near.vx[k] = near.vy[k] = near.vz[k] = 0.0;
+            near.m[k] = near.gm[k] = 0.0;
+            near.r2[k] = 4.0 * r2max + 1.0;
+          }
+          near.n = m;
           near_r = radius;
         };
         auto cover = [&](double h) {
@@ -190,28 +368,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
         const Vec3 vi = p.vel[i];
         auto sums_at = [&](double h) {
           cover(h);
-          DensitySums s;
-          const double hinv = 1.0 / h, hi3 = hinv * hinv * hinv, hi4 = hi3 * hinv;
-          const double r2max = zeta * zeta * h * h;
-          for (const Near& nb : near) {
-            if (nb.r2 >= r2max) continue;
-            const int j = nb.j;
-            const double r = std::sqrt(nb.r2);
-            const double q = r * hinv;
-            double w, dw;
-            kernel_.w_dw(q, w, dw);
-            const double mj = p.mass[j];
-            s.rho += mj * w * hi3;
-            s.drho_dh -= mj * (3.0 * w + q * dw) * hi4;
-            ++s.n;
-            if (j == i) continue;
-            const double F = mj * dw * hi4 / r;  // m_j grad_i W_ij = F (x_i - x_j)
-            const Vec3 vij = vi - p.vel[j];
-            s.divv += dot(vij, nb.d) * F;
-            s.curl += F * cross(vij, nb.d);
-            if (s_.gravity_grad_h) s.dphidh += mj * kernel_.dphi_dh(q);
-          }
-          return s;
+          return sums_fn(polys_, near, vi, h);
         };
 
         // Newton-Raphson on f(h) = rho_sum(h) - m (hfact/h)^3, safeguarded by a bracket
@@ -327,6 +484,9 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
   const double *h = p.h.data(), *rho = p.rho.data(), *cs = p.cs.data(), *u = p.u.data();
   const double *pressure = p.pressure.data(), *mass = p.mass.data();
   const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
+  const ForceTermsFn terms_fn = force_terms_fn(polys_);  // for this kernel's shape and the CPU
+  const NearSelectFn select_pairs = near_select_fn(true, box.periodic);
+  const Image image_of(box);
 
 #pragma omp parallel
   {
@@ -348,6 +508,7 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
 
     std::vector<int> cand;
     CandidateBlock block;
+    PairList pl;
     std::vector<double> support2;  // (zeta h_j)^2 of each candidate
     cand.reserve(2048);
 #pragma omp for schedule(dynamic, 4)
@@ -364,27 +525,22 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
       cand.clear();
       tree.candidates(gmin, gmax, group_r, true, cand);
       block.fill(cand, p);
-      support2.resize(cand.size());
+      support2.resize(cand.size() + kPad, 0.0);  // (padding: no support)
       for (std::size_t k = 0; k < cand.size(); ++k) support2[k] = zeta * zeta * h[cand[k]] * h[cand[k]];
-      const std::size_t nc = cand.size();
+      pl.reserve(cand.size());
 
       for (int i = group.begin; i < group.begin + group.count; ++i) {
         if (act && !act->active[i]) continue;
         const ForceRecord& a = rec[i];
-        const Vec3 pos_i = pos[i], vel_i = vel[i];
-        const double h_i = h[i], rho_i = rho[i], cs_i = cs[i], u_i = u[i], pressure_i = pressure[i];
         const int bin_i = limiter ? act->time_bin[i] : 0;
         int nb_min_bin = std::numeric_limits<int>::max();
-        const double ri2max = zeta * zeta * h_i * h_i;
-        Vec3 acc, acc_gh;
-        double dudt_pdv = 0.0, dudt_visc = 0.0, dudt_cond = 0.0, vsig_max = cs_i;
-        block.distances(pos_i, box);
-        for (std::size_t k = 0; k < nc; ++k) {
-          const double r2c = block.r2[k];
-          const double rj2max = support2[k];
-          if (r2c >= ri2max && r2c >= rj2max) continue;
-          const int j = cand[k];
-          if (j == i) continue;
+        const double ri2max = zeta * zeta * h[i] * h[i];
+        const Vec3 xi = pos[i];
+        // The neighbours: r < zeta max(h_i, h_j), not i itself.
+        const int m = select_pairs(block, support2.data(), xi, image_of, ri2max, i, pl.k.data());
+        pl.n = m;
+        for (int t = 0; t < m; ++t) {
+          const int k = pl.k[t], j = cand[k];
           if (limiter) {
             const int bin_j = act->time_bin[j];
             nb_min_bin = std::min(nb_min_bin, bin_j);
@@ -392,39 +548,52 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
               atomic_min(&act->wake_bin[j], bin_i + act->limiter_levels);
           }
           const ForceRecord& b = rec[j];
-          const double mass_j = mass[j];
-          const Vec3 d = separation(box, pos_i, pos[j]);
-          const double r2 = norm2(d);
-          const double r = std::sqrt(r2);
-          const double rinv = 1.0 / r;
-          // grad_i W_ij(h) = F(h) * d with F = w'(q) / (h^4 r)
-          const double Fi = r2 < ri2max ? kernel_.dw(r * a.hinv) * a.h4inv * rinv : 0.0;
-          const double Fj = r2 < rj2max ? kernel_.dw(r * b.hinv) * b.h4inv * rinv : 0.0;
-          const Vec3 vij = vel_i - vel[j];
-          const double vd = dot(vij, d);
-          const double w = vd * rinv;  // v_ij . rhat_ij
-          double qi = 0.0, qj = 0.0;
-          if (w < 0.0) {
-            qi = -0.5 * rho_i * (a.alpha * cs_i - s_.beta * w) * w;
-            qj = -0.5 * rho[j] * (b.alpha * cs[j] - s_.beta * w) * w;
-          }
-          const double Ai = a.p_term + qi * a.q_fac;
-          const double Aj = b.p_term + qj * b.q_fac;
-          acc -= (mass_j * (Ai * Fi + Aj * Fj)) * d;
-          if (s_.gravity_grad_h) acc_gh -= (mass_j * 0.5 * (a.zeta_om * Fi + b.zeta_om * Fj)) * d;
-          const double vdotgrad = vd * Fi;  // v_ij . grad_i W_ij(h_i)
-          dudt_pdv += mass_j * a.p_term * vdotgrad;
-          dudt_visc += mass_j * qi * a.q_fac * vdotgrad;
-          if (s_.conductivity && evolve_u) {
-            const double rhobar = 0.5 * (rho_i + rho[j]);
-            const double vsig_u = s_.conductivity_pressure_signal
-                                      ? std::sqrt(std::abs(pressure_i - pressure[j]) / rhobar)
-                                      : std::abs(w);
-            // Fbar r = 1/2 (F_i + F_j) r  (scalar kernel derivative, negative)
-            const double Fbar = 0.5 * (Fi + Fj) * r;
-            dudt_cond += mass_j * s_.alpha_u * vsig_u * (u_i - u[j]) * Fbar / rhobar;
-          }
-          vsig_max = std::max(vsig_max, cs_i + cs[j] - s_.beta * std::min(w, 0.0));
+          const double dx = image(xi.x - block.x[k], image_of, 0), dy = image(xi.y - block.y[k], image_of, 1),
+                       dz = image(xi.z - block.z[k], image_of, 2);
+          pl.dx[t] = dx;
+          pl.dy[t] = dy;
+          pl.dz[t] = dz;
+          pl.r2[t] = dx * dx + dy * dy + dz * dz;
+          pl.s2[t] = support2[k];
+          pl.m[t] = mass[j];
+          pl.vx[t] = vel[j].x;
+          pl.vy[t] = vel[j].y;
+          pl.vz[t] = vel[j].z;
+          pl.rho[t] = rho[j];
+          pl.cs[t] = cs[j];
+          pl.u[t] = u[j];
+          pl.P[t] = pressure[j];
+          pl.hinv[t] = b.hinv;
+          pl.h4inv[t] = b.h4inv;
+          pl.pterm[t] = b.p_term;
+          pl.qfac[t] = b.q_fac;
+          pl.alpha[t] = b.alpha;
+          pl.zom[t] = b.zeta_om;
+        }
+        for (int t = m; t < m + kPad; ++t) {  // padding: finite, never summed
+          pl.dx[t] = pl.dy[t] = pl.dz[t] = pl.m[t] = pl.vx[t] = pl.vy[t] = pl.vz[t] = 0.0;
+          pl.cs[t] = pl.u[t] = pl.P[t] = pl.hinv[t] = pl.h4inv[t] = pl.pterm[t] = pl.qfac[t] = 0.0;
+          pl.alpha[t] = pl.zom[t] = 0.0;
+          pl.r2[t] = pl.rho[t] = 1.0;
+          pl.s2[t] = 0.0;
+        }
+        const ForceTarget ti{a.hinv, a.h4inv, a.p_term, a.q_fac, a.alpha, a.zeta_om, ri2max, rho[i], cs[i], u[i], pressure[i],
+                             vel[i], s_.beta, s_.alpha_u, s_.gravity_grad_h, s_.conductivity && evolve_u,
+                             s_.conductivity_pressure_signal};
+        terms_fn(polys_, ti, pl);
+        Vec3 acc, acc_gh;
+        double dudt_pdv = 0.0, dudt_visc = 0.0, dudt_cond = 0.0, vsig_max = cs[i];
+        for (int t = 0; t < m; ++t) {
+          acc.x -= pl.t_ax[t];
+          acc.y -= pl.t_ay[t];
+          acc.z -= pl.t_az[t];
+          acc_gh.x -= pl.t_gx[t];
+          acc_gh.y -= pl.t_gy[t];
+          acc_gh.z -= pl.t_gz[t];
+          dudt_pdv += pl.t_pdv[t];
+          dudt_visc += pl.t_visc[t];
+          dudt_cond += pl.t_cond[t];
+          vsig_max = std::max(vsig_max, pl.t_vsig[t]);
         }
         // Total acceleration: hydro + gravity (computed before) + grad-h gravity term.
         p.acc_grav[i] += acc_gh;

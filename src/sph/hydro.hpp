@@ -70,6 +70,17 @@ struct ForceRecord {
   double alpha;        // viscosity coefficient (Balsara-limited if asked)
   double zeta_om;      // zeta / Omega (gravity grad-h term)
 };
+// The kernel's w, w', softened potential and force polynomials (Kernel::pair_segments) as
+// plain arrays, for the vectorised pair loops (sph/hydro_simd.inc).
+struct KernelPolys {
+  static constexpr int kMaxSeg = 4, kCoef = Poly::kMaxDegree + 1;
+  int nseg = 0;
+  double zeta = 2;
+  double hi[kMaxSeg] = {};  // segment s covers [hi[s-1], hi[s]) (the first from 0)
+  int wdeg[kMaxSeg] = {}, dwdeg[kMaxSeg] = {}, pdeg[kMaxSeg] = {}, fdeg[kMaxSeg] = {};
+  double w[kMaxSeg][kCoef] = {}, dw[kMaxSeg][kCoef] = {}, pot[kMaxSeg][kCoef] = {}, force[kMaxSeg][kCoef] = {};
+  explicit KernelPolys(const Kernel& kernel);
+};
 }  // namespace hydro_detail
 
 // Block time steps: the particles a loop updates and what it needs of their steps
@@ -90,7 +101,7 @@ struct ActiveSet {
 class Hydro {
  public:
   Hydro(const Kernel& kernel, const EquationOfState& eos, const HydroSettings& settings)
-      : kernel_(kernel), eos_(eos), s_(settings) {}
+      : kernel_(kernel), eos_(eos), s_(settings), polys_(kernel) {}
 
   // Solves h and rho for every particle from the current h as first guess; fills rho, h,
   // omega, divv, curlv, ddivv_dt (from the previous divv over dt_prev), nneigh, zeta,
@@ -132,6 +143,7 @@ class Hydro {
   const Kernel& kernel_;
   const EquationOfState& eos_;
   HydroSettings s_;
+  hydro_detail::KernelPolys polys_;  // the kernel's polynomials for the vectorised pair loops
   // Per-particle records of the force loop, kept between calls (block steps call it often).
   mutable std::vector<hydro_detail::ForceRecord> records_;
 };

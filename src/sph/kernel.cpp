@@ -175,6 +175,12 @@ double Kernel::pot(double q) const {
   return (s.mass_const != 0.0 ? s.mass_const / q : 0.0) + s.pot_poly(q);
 }
 
+std::vector<Kernel::PairSegment> Kernel::pair_segments() const {
+  std::vector<PairSegment> out;
+  for (const Segment& s : segs_) out.push_back({s.hi, s.w, s.dw, s.pot_poly, s.force_poly});
+  return out;
+}
+
 double Kernel::dphi_dh(double q) const {
   if (q >= zeta_) return 0.0;
   const Segment& s = seg(q);

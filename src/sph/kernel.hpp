@@ -78,6 +78,15 @@ class Kernel {
     for (const Segment& s : segs_) out.push_back({s.hi, s.mass_const, s.force_poly, s.pot_poly});
     return out;
   }
+  // The SPH loops' kernel functions, segment by segment, for their vectorised copies
+  // (sph/hydro_simd.inc): on segment k (q < hi, q >= the previous hi) w(q), w'(q), and
+  // dphi_dh(q) = pot(q) - q force(q) from these polynomials -- the operations of w_dw and
+  // dphi_dh above.
+  struct PairSegment {
+    double hi;
+    Poly w, dw, pot, force;
+  };
+  std::vector<PairSegment> pair_segments() const;
   // force(q) and pot(q) with one segment lookup (the softened-gravity inner loop).
   void force_pot(double q, double& f, double& phi) const {
     if (q >= zeta_) {

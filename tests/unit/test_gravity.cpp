@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "gravity/gravity.hpp"
+#include "util/simd_level.hpp"
 
 using namespace emden;
 
@@ -442,16 +443,16 @@ TEST(Gravity, BitwiseIdenticalForEverySimdPath) {
   Particles base = plummer(3000, 4, 0.1, 0.8, 81);
   Octree tree;
   tree.build(base, Box{}, K.support());
-  const int saved = gravity_detail::simd_level();
+  const int saved = simd::level();
   std::vector<Particles> out;
-  for (int level = 0; level <= gravity_detail::max_simd_level(); ++level) {
-    gravity_detail::set_simd_level(level);
-    ASSERT_EQ(gravity_detail::simd_level(), level);
+  for (int level = 0; level <= simd::max_level(); ++level) {
+    simd::set_level(level);
+    ASSERT_EQ(simd::level(), level);
     Particles p = base;
     Gravity(K, GravitySettings{}).compute(p, tree);
     out.push_back(p);
   }
-  gravity_detail::set_simd_level(saved);
+  simd::set_level(saved);
   std::printf("  SIMD levels compared: %zu\n", out.size());
   for (std::size_t k = 1; k < out.size(); ++k) {
     EXPECT_EQ(0, std::memcmp(out[0].acc_grav.data(), out[k].acc_grav.data(), base.size() * sizeof(Vec3))) << k;

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "gravity/gravity.hpp"
+#include "util/simd_level.hpp"
 
 using namespace emden;
 
@@ -91,11 +92,11 @@ TEST(GravityWalk, CoreHaloBitwiseForThreadsAndSimdPaths) {
   Octree tree;
   tree.build(base, Box{}, K.support());
   const int saved_threads = omp_get_max_threads();
-  const int saved_level = gravity_detail::simd_level();
+  const int saved_level = simd::level();
   std::vector<Particles> out;
-  for (int level = 0; level <= gravity_detail::max_simd_level(); ++level) {
+  for (int level = 0; level <= simd::max_level(); ++level) {
     for (int threads : {1, 2}) {
-      gravity_detail::set_simd_level(level);
+      simd::set_level(level);
       omp_set_num_threads(threads);
       Particles p = base;
       Gravity(K, GravitySettings{}).compute(p, tree);
@@ -103,7 +104,7 @@ TEST(GravityWalk, CoreHaloBitwiseForThreadsAndSimdPaths) {
     }
   }
   omp_set_num_threads(saved_threads);
-  gravity_detail::set_simd_level(saved_level);
+  simd::set_level(saved_level);
   for (std::size_t k = 1; k < out.size(); ++k) {
     EXPECT_EQ(0, std::memcmp(out[0].acc_grav.data(), out[k].acc_grav.data(), base.size() * sizeof(Vec3))) << k;
     EXPECT_EQ(0, std::memcmp(out[0].potential.data(), out[k].potential.data(), base.size() * sizeof(double))) << k;

@@ -6,6 +6,7 @@
 
 #include "integrate/simulation.hpp"
 #include "sph/hydro.hpp"
+#include "util/simd_level.hpp"
 
 using namespace emden;
 
@@ -94,6 +95,116 @@ TEST_P(HydroKernels, UniformLatticeDensityIsTrueDensity) {
     EXPECT_NEAR(p.rho[i], p.rho[0], 1e-7);  // every site is equivalent (to the h tolerance)
     EXPECT_NEAR(p.h[i] / (s.hs.hfact * std::cbrt(p.mass[i] / p.rho[i])), 1.0, 1e-6);
   }
+}
+
+// The vectorised pair loops against brute-force sums written here (every pair, scalar
+// Kernel calls), for every kernel, open and periodic, and bit for bit across the SIMD paths.
+namespace {
+Vec3 min_image(const Box& box, const Vec3& a, const Vec3& b) { return box.separation(a, b); }
+
+void run_pair_loops(const HydroSetup& s, bool periodic, Particles& p) {
+  Hydro hydro(s.kernel, s.eos, s.hs);
+  Octree tree;
+  tree.build(p, periodic ? unit_box() : Box{}, s.kernel.support());
+  hydro.density(p, tree, 0.0);
+  hydro.forces(p, tree);
+}
+
+Particles pair_loop_set(bool periodic, unsigned seed) {
+  Particles p = periodic ? lattice(9, 1.0, 0.8, seed) : clustered(1500, seed);
+  std::mt19937_64 rng(seed + 1);
+  std::uniform_real_distribution<double> U(-1, 1);
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    p.vel[i] = Vec3(U(rng), U(rng), U(rng));
+    p.u[i] = 1.0 + 0.9 * U(rng);
+    p.alpha[i] = 0.5 + 0.5 * U(rng);
+  }
+  return p;
+}
+}  // namespace
+
+TEST_P(HydroKernels, PairLoopsMatchBruteForceSums) {
+  for (bool periodic : {false, true}) {
+    HydroSetup s(GetParam());
+    s.hs.conductivity = false;
+    s.hs.alpha = 0.0;  // pressure forces only: a_i = -sum m_j [A_i grad W(h_i) + A_j grad W(h_j)]
+    s.hs.beta = 0.0;
+    s.hs.viscosity_switch = ViscositySwitch::None;
+    Particles p = pair_loop_set(periodic, 21);
+    for (double& a : p.alpha) a = 0.0;
+    run_pair_loops(s, periodic, p);
+    const Box box = periodic ? unit_box() : Box{};
+    const double zeta = s.kernel.support();
+    const std::size_t n = p.size();
+    double worst_rho = 0, worst_acc = 0, worst_dudt = 0;
+    int worst_count = 0;
+    for (std::size_t i = 0; i < n; i += 7) {
+      double rho = 0, dudt = 0;
+      int count = 0;
+      Vec3 acc;
+      const double Ai = p.pressure[i] / (p.omega[i] * p.rho[i] * p.rho[i]);
+      double scale = 0;
+      for (std::size_t j = 0; j < n; ++j) {
+        const Vec3 d = min_image(box, p.pos[i], p.pos[j]);
+        const double r = norm(d);
+        if (r < zeta * p.h[i]) {
+          rho += p.mass[j] * s.kernel.W(r, p.h[i]);
+          ++count;
+        }
+        if (j == i || (r >= zeta * p.h[i] && r >= zeta * p.h[j])) continue;
+        const double Aj = p.pressure[j] / (p.omega[j] * p.rho[j] * p.rho[j]);
+        const double Fi = s.kernel.dw(r / p.h[i]) / std::pow(p.h[i], 4) / r;
+        const double Fj = s.kernel.dw(r / p.h[j]) / std::pow(p.h[j], 4) / r;
+        acc -= (p.mass[j] * (Ai * Fi + Aj * Fj)) * d;
+        scale += p.mass[j] * (std::abs(Ai * Fi) + std::abs(Aj * Fj)) * r;
+        dudt += p.mass[j] * Ai * dot(p.vel[i] - p.vel[j], d) * Fi;
+      }
+      worst_rho = std::max(worst_rho, std::abs(p.rho[i] - rho) / rho);
+      worst_acc = std::max(worst_acc, norm(p.acc[i] - acc) / scale);
+      worst_dudt = std::max(worst_dudt, std::abs(p.dudt[i] - dudt) / (std::abs(dudt) + scale * norm(p.vel[i])));
+      worst_count = std::max(worst_count, std::abs(p.nneigh[i] - count));
+    }
+    // (round-off: the high-degree Wendland C6 polynomials reach 2e-13; one missed
+    // neighbour would be ~1e-3, and the neighbour counts must agree exactly)
+    EXPECT_LT(worst_rho, 1e-12) << GetParam() << (periodic ? " periodic" : " open");
+    EXPECT_LT(worst_acc, 1e-12) << GetParam() << (periodic ? " periodic" : " open");
+    EXPECT_LT(worst_dudt, 1e-12) << GetParam() << (periodic ? " periodic" : " open");
+    EXPECT_EQ(worst_count, 0) << GetParam();
+  }
+}
+
+TEST_P(HydroKernels, PairLoopsBitwiseForEverySimdPath) {
+  const int saved = simd::level();
+  for (bool periodic : {false, true})
+    for (int variant = 0; variant < 2; ++variant) {
+      HydroSetup s(GetParam());
+      s.hs.gravity_grad_h = variant == 1;  // with the gravity grad-h sums
+      s.hs.conductivity_pressure_signal = variant == 0;
+      s.hs.balsara = variant == 1;
+      Particles ref = pair_loop_set(periodic, 5);
+      simd::set_level(0);
+      run_pair_loops(s, periodic, ref);
+      for (int level = 1; level <= simd::max_level(); ++level) {
+        simd::set_level(level);
+        Particles p = pair_loop_set(periodic, 5);
+        run_pair_loops(s, periodic, p);
+        ASSERT_EQ(p.size(), ref.size());
+        for (std::size_t i = 0; i < p.size(); ++i) {
+          ASSERT_EQ(p.rho[i], ref.rho[i]) << GetParam() << " level " << level << " particle " << i;
+          ASSERT_EQ(p.h[i], ref.h[i]);
+          ASSERT_EQ(p.omega[i], ref.omega[i]);
+          ASSERT_EQ(p.divv[i], ref.divv[i]);
+          ASSERT_EQ(p.curlv[i], ref.curlv[i]);
+          ASSERT_EQ(p.zeta[i], ref.zeta[i]);
+          ASSERT_EQ(p.nneigh[i], ref.nneigh[i]);
+          for (int k = 0; k < 3; ++k) ASSERT_EQ(p.acc[i][k], ref.acc[i][k]) << " level " << level;
+          ASSERT_EQ(p.dudt[i], ref.dudt[i]);
+          ASSERT_EQ(p.vsig_max[i], ref.vsig_max[i]);
+        }
+      }
+    }
+  simd::set_level(saved);
+  if (simd::max_level() == 0) GTEST_SKIP() << "this CPU has only the SSE2 path";
 }
 
 INSTANTIATE_TEST_SUITE_P(AllKernels, HydroKernels, ::testing::ValuesIn(Kernel::names()));
