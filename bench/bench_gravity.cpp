@@ -34,6 +34,7 @@
 
 #include "bench.hpp"
 #include "gravity/gravity.hpp"
+#include "util/simd_level.hpp"
 #include "io/snapshot.hpp"
 
 using namespace emden;
@@ -181,7 +182,7 @@ int bench_gravity(int argc, char** argv) {
   s.softening = 1e-5;
   const char* isa[] = {"SSE2", "AVX2", "AVX-512"};
   std::printf("# tree gravity, uniform random sphere, theta %.2f, fixed softening %.0e, %d threads, %s loops\n",
-              s.theta, s.softening, omp_get_max_threads(), isa[gravity_detail::simd_level()]);
+              s.theta, s.softening, omp_get_max_threads(), isa[simd::level()]);
   std::printf("| N | tree build [s] | gravity [s] | gravity CPU [s] | gravity per particle [us] | "
               "interactions/particle | t / (N log2 N) [ns] |\n|---|---|---|---|---|---|---|\n");
   for (std::size_t n : sizes) {

@@ -31,8 +31,13 @@ struct TreeNode {
 class Octree {
  public:
   // leaf_size: most particles in a leaf; group_size: most particles in a "group", the unit
-  // of work of the neighbour loops (one candidate walk serves the whole group).
-  explicit Octree(int leaf_size = 12, int group_size = 16) : leaf_size_(leaf_size), group_size_(group_size) {}
+  // of work of the neighbour loops (one candidate walk serves the whole group).  At most the
+  // gravity walk's target group (64 particles), so that the gravity groups' starts, where
+  // Domain divides the work between ranks, never cut an octree group.  (Measured on the
+  // collapsing Evrard sphere, N = 1e5: 64 makes density and forces ~25% faster than 16, as
+  // the vectorised distance test is cheaper than a candidate walk; results are bitwise the
+  // same for any group size, the neighbour lists being filtered in tree order.)
+  explicit Octree(int leaf_size = 12, int group_size = 64) : leaf_size_(leaf_size), group_size_(group_size) {}
 
   // Sorts `p` in place along the Morton curve (all arrays permuted together) and builds the
   // tree, then refits it (bounding boxes and support radii kernel_support * h).
