@@ -337,12 +337,14 @@ int bench_gravity_step(int argc, char** argv) {
   std::size_t n = 100000;
   int reps = 5;
   double theta = 0.5;
+  int leaf = 12;  // octree leaf size (Octree's default)
   std::string file;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (std::strcmp(argv[i], "--plummer") == 0) n = static_cast<std::size_t>(std::atof(argv[i + 1]));
     else if (std::strcmp(argv[i], "--file") == 0) file = argv[i + 1];
     else if (std::strcmp(argv[i], "--reps") == 0) reps = std::atoi(argv[i + 1]);
     else if (std::strcmp(argv[i], "--theta") == 0) theta = std::atof(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--leaf") == 0) leaf = std::atoi(argv[i + 1]);
     else {
       std::fprintf(stderr, "gravity-step: unknown option %s\n", argv[i]);
       return 2;
@@ -362,7 +364,7 @@ int bench_gravity_step(int argc, char** argv) {
   s.theta = theta;
   Gravity grav(K, s);
   Particles p = base;
-  Octree tree;
+  Octree tree(leaf);
   std::vector<double> tb, tg, tc;
   GravityStats st;
   for (int rep = 0; rep < reps; ++rep) {
