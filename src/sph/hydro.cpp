@@ -104,7 +104,9 @@ struct Image {
   }
 };
 // x_i - x_j component under the minimum image, branch-free: the same operations as the
-// vectorised copy in hydro_simd.inc (near_select), so both agree bit for bit.
+// vectorised copy in hydro_simd.inc (near_select), so both agree bit for bit.  (The squared
+// separations recomputed from these in this file equal near_select's as long as the build
+// does not contract them into fused multiply-adds: the default flags have no -march.)
 inline double image(double d, const Image& im, int k) {
   return im.periodic ? d + ((d > im.half[k] ? -im.L[k] : 0.0) + (d < -im.half[k] ? im.L[k] : 0.0)) : d;
 }
@@ -525,8 +527,9 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
       cand.clear();
       tree.candidates(gmin, gmax, group_r, true, cand);
       block.fill(cand, p);
-      support2.resize(cand.size() + kPad, 0.0);  // (padding: no support)
+      support2.resize(cand.size() + kPad);
       for (std::size_t k = 0; k < cand.size(); ++k) support2[k] = zeta * zeta * h[cand[k]] * h[cand[k]];
+      std::fill(support2.begin() + cand.size(), support2.end(), 0.0);  // padding: no support
       pl.reserve(cand.size());
 
       for (int i = group.begin; i < group.begin + group.count; ++i) {

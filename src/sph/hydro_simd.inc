@@ -71,12 +71,14 @@ inline V kernel_dw(const hydro_detail::KernelPolys& K, V q) {
 
 // w(q), w'(q) and, with kGrav, dphi_dh(q) = pot(q) - q force(q) of kernel shape S on the
 // lanes of `inside` (zero elsewhere and for q >= zeta), as Kernel::w_dw and
-// Kernel::dphi_dh compute them.  Returns the lane bits of the lanes evaluated.
+// Kernel::dphi_dh compute them.  Returns the lane bits of `inside` as given (the neighbour
+// count counts r^2 < (zeta h)^2 even where rounding puts q at zeta, as the scalar code did).
 template <class V, class S, bool kGrav>
 inline unsigned w_dw_g(const hydro_detail::KernelPolys& K, V q, VMask<V> inside, V& w, V& dw, V& g) {
   using VI = VMask<V>;
   V* const tag = nullptr;
   constexpr int nseg = S::kSeg;
+  const unsigned counted = mask_bits(inside, tag);
   inside &= q < vset<V>(K.zeta);
   const VI sel = segment_of<V, S>(K, q);
   w = dw = g = vset<V>(0.0);
@@ -87,7 +89,7 @@ inline unsigned w_dw_g(const hydro_detail::KernelPolys& K, V q, VMask<V> inside,
     dw = in ? horner<S::kDDW>(K.dw[s], q) : dw;
     if (kGrav) g = in ? horner<S::kDP>(K.pot[s], q) - q * horner<S::kDF>(K.force[s], q) : g;
   }
-  return mask_bits(inside, tag);
+  return counted;
 }
 
 // The density sums of one particle (velocity vi) at trial h over its neighbour list
@@ -97,7 +99,9 @@ inline unsigned w_dw_g(const hydro_detail::KernelPolys& K, V q, VMask<V> inside,
 //   div v = sum (v_i - v_j).(x_i - x_j) F,  curl v = sum F (v_i - v_j) x (x_i - x_j),
 //   and with kGrav the gravity grad-h sum, sum_{j != i} m_j dphi_dh(q).
 // The other pairs give exact zeros; the particle itself (d = 0, gm = 0) adds only to rho,
-// drho/dh and the count.  Each term is the scalar code's, operation for operation.
+// drho/dh and the count.  Each term is the scalar code's, operation for operation, except
+// for distinct particles at the same position: F = 0 there, where the scalar code's
+// 0/0 made div v and curl v NaN.
 template <class V, class S, bool kGrav>
 DensitySums density_sums(const hydro_detail::KernelPolys& K, NearList& nl, const Vec3& vi, double h) {
   constexpr int W = vlanes<V>();

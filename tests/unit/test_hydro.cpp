@@ -147,7 +147,7 @@ TEST_P(HydroKernels, PairLoopsMatchBruteForceSums) {
       for (std::size_t j = 0; j < n; ++j) {
         const Vec3 d = min_image(box, p.pos[i], p.pos[j]);
         const double r = norm(d);
-        if (r < zeta * p.h[i]) {
+        if (norm2(d) < zeta * zeta * p.h[i] * p.h[i]) {  // the code's neighbour definition
           rho += p.mass[j] * s.kernel.W(r, p.h[i]);
           ++count;
         }
@@ -174,7 +174,10 @@ TEST_P(HydroKernels, PairLoopsMatchBruteForceSums) {
 }
 
 TEST_P(HydroKernels, PairLoopsBitwiseForEverySimdPath) {
-  const int saved = simd::level();
+  struct RestoreLevel {  // (also when an assertion returns early)
+    int saved = simd::level();
+    ~RestoreLevel() { simd::set_level(saved); }
+  } restore;
   for (bool periodic : {false, true})
     for (int variant = 0; variant < 2; ++variant) {
       HydroSetup s(GetParam());
@@ -203,7 +206,6 @@ TEST_P(HydroKernels, PairLoopsBitwiseForEverySimdPath) {
         }
       }
     }
-  simd::set_level(saved);
   if (simd::max_level() == 0) GTEST_SKIP() << "this CPU has only the SSE2 path";
 }
 
