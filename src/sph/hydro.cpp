@@ -233,33 +233,19 @@ namespace hydro_simd_avx512 {
 #endif
 
 namespace {
-DensitySumsFn density_sums_fn(const hydro_detail::KernelPolys& K, bool grav) {
-  const int shape = shape_id(K);
+// The pair-loop functions of the copy for this CPU (simd::level()), one table per copy.
+struct PairOps {
+  DensitySumsFn (*density)(int shape, bool grav);
+  NearSelectFn (*select)(bool forces, bool periodic);
+  ForceTermsFn (*forces)(int shape);
+};
+PairOps pair_ops() {
 #if EMDEN_MULTI_ISA
   const int level = simd::level();
-  if (level >= 2) return hydro_simd_avx512::density_fn(shape, grav);
-  if (level == 1) return hydro_simd_avx2::density_fn(shape, grav);
+  if (level >= 2) return {hydro_simd_avx512::density_fn, hydro_simd_avx512::select_fn, hydro_simd_avx512::forces_fn};
+  if (level == 1) return {hydro_simd_avx2::density_fn, hydro_simd_avx2::select_fn, hydro_simd_avx2::forces_fn};
 #endif
-  return hydro_simd_base::density_fn(shape, grav);
-}
-
-NearSelectFn near_select_fn(bool forces, bool periodic) {
-#if EMDEN_MULTI_ISA
-  const int level = simd::level();
-  if (level >= 2) return hydro_simd_avx512::select_fn(forces, periodic);
-  if (level == 1) return hydro_simd_avx2::select_fn(forces, periodic);
-#endif
-  return hydro_simd_base::select_fn(forces, periodic);
-}
-
-ForceTermsFn force_terms_fn(const hydro_detail::KernelPolys& K) {
-  const int shape = shape_id(K);
-#if EMDEN_MULTI_ISA
-  const int level = simd::level();
-  if (level >= 2) return hydro_simd_avx512::forces_fn(shape);
-  if (level == 1) return hydro_simd_avx2::forces_fn(shape);
-#endif
-  return hydro_simd_base::forces_fn(shape);
+  return {hydro_simd_base::density_fn, hydro_simd_base::select_fn, hydro_simd_base::forces_fn};
 }
 
 }  // namespace
@@ -275,8 +261,9 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   std::vector<int> unconverged;  // particle indices (merged from the threads, then sorted)
 
   // The pair sums for this kernel's shape, the gravity term and the CPU (once per call).
-  const DensitySumsFn sums_fn = density_sums_fn(polys_, s_.gravity_grad_h);
-  const NearSelectFn select_near = near_select_fn(false, box.periodic);
+  const PairOps ops = pair_ops();
+  const DensitySumsFn sums_fn = ops.density(shape_id(polys_), s_.gravity_grad_h);
+  const NearSelectFn select_near = ops.select(false, box.periodic);
   const Image image_of(box);
 
 #pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh, total_unconv, total_solved) \
@@ -486,8 +473,9 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
   const double *h = p.h.data(), *rho = p.rho.data(), *cs = p.cs.data(), *u = p.u.data();
   const double *pressure = p.pressure.data(), *mass = p.mass.data();
   const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
-  const ForceTermsFn terms_fn = force_terms_fn(polys_);  // for this kernel's shape and the CPU
-  const NearSelectFn select_pairs = near_select_fn(true, box.periodic);
+  const PairOps ops = pair_ops();  // for this kernel's shape and the CPU
+  const ForceTermsFn terms_fn = ops.forces(shape_id(polys_));
+  const NearSelectFn select_pairs = ops.select(true, box.periodic);
   const Image image_of(box);
 
 #pragma omp parallel
