@@ -110,6 +110,15 @@ struct Image {
 inline double image(double d, const Image& im, int k) {
   return im.periodic ? d + ((d > im.half[k] ? -im.L[k] : 0.0) + (d < -im.half[k] ? im.L[k] : 0.0)) : d;
 }
+// x_i - x_k of candidate k of block b, and its square, into dx[t], dy[t], dz[t], r2[t].
+inline void store_separation(const CandidateBlock& b, int k, const Vec3& xi, const Image& im, int t, double* dx,
+                             double* dy, double* dz, double* r2) {
+  const double x = image(xi.x - b.x[k], im, 0), y = image(xi.y - b.y[k], im, 1), z = image(xi.z - b.z[k], im, 2);
+  dx[t] = x;
+  dy[t] = y;
+  dz[t] = z;
+  r2[t] = x * x + y * y + z * z;
+}
 
 // Bounding box of a group's active particles (block steps: the candidate search need not
 // cover the inactive ones).
@@ -314,12 +323,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
           const int m = select_near(block, nullptr, xi, image_of, r2max, -1, near.j.data());
           for (int t = 0; t < m; ++t) {
             const int k = near.j[t];
-            const double dx = image(xi.x - block.x[k], image_of, 0), dy = image(xi.y - block.y[k], image_of, 1),
-                         dz = image(xi.z - block.z[k], image_of, 2);
-            near.dx[t] = dx;
-            near.dy[t] = dy;
-            near.dz[t] = dz;
-            near.r2[t] = dx * dx + dy * dy + dz * dz;
+            store_separation(block, k, xi, image_of, t, near.dx.data(), near.dy.data(), near.dz.data(), near.r2.data());
             near.j[t] = block.index[k];
           }
           for (int k = 0; k < m; ++k) {
@@ -539,12 +543,7 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
               atomic_min(&act->wake_bin[j], bin_i + act->limiter_levels);
           }
           const ForceRecord& b = rec[j];
-          const double dx = image(xi.x - block.x[k], image_of, 0), dy = image(xi.y - block.y[k], image_of, 1),
-                       dz = image(xi.z - block.z[k], image_of, 2);
-          pl.dx[t] = dx;
-          pl.dy[t] = dy;
-          pl.dz[t] = dz;
-          pl.r2[t] = dx * dx + dy * dy + dz * dz;
+          store_separation(block, k, xi, image_of, t, pl.dx.data(), pl.dy.data(), pl.dz.data(), pl.r2.data());
           pl.s2[t] = support2[k];
           pl.m[t] = mass[j];
           pl.vx[t] = vel[j].x;
