@@ -1,19 +1,22 @@
 // Gravity benchmarks:
 //   bench_emden gravity [N...]        tree build and tree-gravity time for a uniform random
-//                                     sphere (theta 0.5, tiny fixed softening), per particle
-//                                     and scaled by N log2 N; default N = 1e4 1e5 1e6
+//                                     sphere (default criterion, tiny fixed softening), per
+//                                     particle and scaled by N log2 N; default N = 1e4 1e5 1e6
 //   bench_emden gravity-accuracy      markdown table of tree force errors against direct
-//                                     summation for theta = 0.3 ... 1.0 on an Evrard sphere
-//                                     (adaptive softening) and on 10 Plummer clumps;
-//                                     --all adds the relative criterion and the cell-side
-//                                     node size for comparison
+//                                     summation on an Evrard sphere (adaptive softening) and
+//                                     on 10 Plummer clumps: geometric theta = 0.3 ... 1.0 with
+//                                     quadrupoles, theta 0.5, 0.7 with octupoles, the relative
+//                                     criterion with octupoles (the default); --all adds the
+//                                     cell-side node size and the relative criterion with
+//                                     quadrupoles for comparison
 //   bench_emden gravity-accuracy --file SNAPSHOT [--sample K]
 //                                     the same errors on a snapshot's particles (h from
 //                                     SmoothingLength), against direct summation for K
 //                                     targets (default 4000, every N/K-th particle), for
-//                                     theta 0.3-0.7 and the relative criterion, with the
-//                                     time of one tree call
-//   bench_emden gravity-step [--plummer N | --file SNAPSHOT] [--reps R] [--theta T]
+//                                     theta 0.3-0.7 and the relative criterion, quadrupoles
+//                                     and octupoles, with the time of one tree call
+//   bench_emden gravity-step [--plummer N | --file SNAPSHOT] [--reps R]
+//                            [--theta T | --relative TOL] [--order 2|3] [--leaf N]
 //                                     one force evaluation (tree build + gravity) on a
 //                                     centrally concentrated set: a Plummer sphere (a = 0.05,
 //                                     truncated at 20 a, h = 1.2 (m/rho)^(1/3), adaptive
@@ -170,6 +173,24 @@ Errors errors(const Particles& p, const Particles& ref, double ipp) {
   return {e[e.size() / 2], e[static_cast<std::size_t>(0.99 * (e.size() - 1))], e.back(), ipp};
 }
 
+// The two opening criteria, spelled out (GravitySettings{} is the run's default: relative,
+// octupole).
+GravitySettings geometric(double theta, int order) {
+  GravitySettings s;
+  s.relative = false;
+  s.theta = theta;
+  s.order = order;
+  return s;
+}
+GravitySettings relative(double tol, int order) {
+  GravitySettings s;
+  s.relative = true;
+  s.error_tolerance = tol;
+  s.order = order;
+  return s;
+}
+const char* order_name(int order) { return order == 3 ? "octupole" : "quadrupole"; }
+
 }  // namespace
 
 int bench_gravity(int argc, char** argv) {
@@ -177,12 +198,12 @@ int bench_gravity(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) sizes.push_back(static_cast<std::size_t>(std::atof(argv[i])));
   if (sizes.empty()) sizes = {10000, 100000, 1000000};
   const Kernel K("cubic");
-  GravitySettings s;
-  s.theta = 0.5;
+  GravitySettings s;  // the run's defaults (relative criterion, octupole)
   s.softening = 1e-5;
   const char* isa[] = {"SSE2", "AVX2", "AVX-512"};
-  std::printf("# tree gravity, uniform random sphere, theta %.2f, fixed softening %.0e, %d threads, %s loops\n",
-              s.theta, s.softening, omp_get_max_threads(), isa[simd::level()]);
+  std::printf("# tree gravity, uniform random sphere, relative criterion %.4f, %s, fixed softening %.0e, %d threads, "
+              "%s loops\n",
+              s.error_tolerance, order_name(s.order), s.softening, omp_get_max_threads(), isa[simd::level()]);
   std::printf("| N | tree build [s] | gravity [s] | gravity CPU [s] | gravity per particle [us] | "
               "interactions/particle | t / (N log2 N) [ns] |\n|---|---|---|---|---|---|---|\n");
   for (std::size_t n : sizes) {
@@ -197,7 +218,7 @@ int bench_gravity(int argc, char** argv) {
       tb.push_back(now() - t0);
     }
     Gravity grav(K, s);
-    GravityStats st;
+    GravityStats st = grav.compute(p, tree);  // untimed: the relative criterion needs |a_old|
     for (int rep = 0; rep < 3; ++rep) {
       const double t0 = now(), c0 = cpu_now();
       st = grav.compute(p, tree);
@@ -246,20 +267,17 @@ int accuracy_on_file(const std::string& file, std::size_t sample) {
                 e[static_cast<std::size_t>(0.99 * (e.size() - 1))], e.back(), st.interactions_per_particle, dt);
     std::fflush(stdout);
   };
-  for (double th : {0.3, 0.4, 0.5, 0.6, 0.7}) {
-    GravitySettings s;
-    s.theta = th;
-    char crit[64];
-    std::snprintf(crit, sizeof crit, "theta = %.1f", th);
-    row(crit, s);
-  }
-  for (double tol : {0.0002, 0.0005, 0.001, 0.002, 0.005}) {
-    GravitySettings s;
-    s.relative = true;
-    s.error_tolerance = tol;
-    char crit[64];
-    std::snprintf(crit, sizeof crit, "relative %.4f", tol);
-    row(crit, s);
+  char crit[96];
+  for (int order : {2, 3}) {
+    for (double th : {0.3, 0.4, 0.5, 0.6, 0.7}) {
+      std::snprintf(crit, sizeof crit, "theta = %.1f, %s", th, order_name(order));
+      row(crit, geometric(th, order));
+    }
+    for (double tol : {0.0005, 0.001, 0.002, 0.004}) {
+      std::snprintf(crit, sizeof crit, "relative %.4f, %s%s", tol, order_name(order),
+                    order == 3 && tol == 0.002 ? " (default)" : "");
+      row(crit, relative(tol, order));
+    }
   }
   return 0;
 }
@@ -284,8 +302,7 @@ int bench_gravity_accuracy(int argc, char** argv) {
   std::vector<Set> sets;
   sets.push_back({"Evrard sphere, adaptive softening", evrard(n, 99)});
   sets.push_back({"10 Plummer clumps, adaptive softening", plummer_clumps(n, 10, 77)});
-  const double thetas[] = {0.3, 0.5, 0.7, 1.0};
-  std::printf("Tree force error |a_tree - a_direct| / |a_direct|, N = %zu, cubic kernel, quadrupole nodes\n\n", n);
+  std::printf("Tree force error |a_tree - a_direct| / |a_direct|, N = %zu, cubic kernel\n\n", n);
   std::printf("| distribution | criterion | median | 99th pct | max | interactions/particle |\n");
   std::printf("|---|---|---|---|---|---|\n");
   for (Set& set : sets) {
@@ -293,40 +310,41 @@ int bench_gravity_accuracy(int argc, char** argv) {
     tree.build(set.p, Box{}, K.support());
     Particles ref = set.p;
     Gravity(K, GravitySettings{}).compute_direct(ref);
-    auto row = [&](const char* crit, Gravity& g, bool twice) {
+    auto row = [&](const char* crit, Gravity& g) {
       Particles q = set.p;
       GravityStats st = g.compute(q, tree);
-      if (twice) st = g.compute(q, tree);
+      if (g.settings().relative) st = g.compute(q, tree);  // after the first call's |a|
       const Errors e = errors(q, ref, st.interactions_per_particle);
       std::printf("| %s | %s | %.2e | %.2e | %.2e | %.0f |\n", set.name, crit, e.median, e.p99, e.max, e.ipp);
       std::fflush(stdout);
     };
-    for (double th : thetas) {
-      GravitySettings s;
-      s.theta = th;
-      Gravity g(K, s);
-      char crit[64];
-      std::snprintf(crit, sizeof crit, "theta = %.1f", th);
-      row(crit, g, false);
+    char crit[96];
+    for (double th : {0.3, 0.5, 0.7, 1.0}) {
+      Gravity g(K, geometric(th, 2));
+      std::snprintf(crit, sizeof crit, "theta = %.1f, quadrupole", th);
+      row(crit, g);
+    }
+    for (double th : {0.5, 0.7}) {
+      Gravity g(K, geometric(th, 3));
+      std::snprintf(crit, sizeof crit, "theta = %.1f, octupole", th);
+      row(crit, g);
+    }
+    for (double tol : {0.001, 0.002, 0.005}) {
+      Gravity g(K, relative(tol, 3));
+      std::snprintf(crit, sizeof crit, "relative %.3f, octupole%s", tol, tol == 0.002 ? " (default)" : "");
+      row(crit, g);
     }
     if (all) {
-      for (double th : thetas) {
-        GravitySettings s;
-        s.theta = th;
-        Gravity g(K, s);
+      for (double th : {0.3, 0.5, 0.7, 1.0}) {
+        Gravity g(K, geometric(th, 2));
         g.set_node_size(Gravity::NodeSize::CellSide);
-        char crit[64];
-        std::snprintf(crit, sizeof crit, "theta = %.1f, l = cell side", th);
-        row(crit, g, false);
+        std::snprintf(crit, sizeof crit, "theta = %.1f, quadrupole, l = cell side", th);
+        row(crit, g);
       }
-      for (double tol : {0.0005, 0.002, 0.005}) {
-        GravitySettings s;
-        s.relative = true;
-        s.error_tolerance = tol;
-        Gravity g(K, s);
-        char crit[64];
-        std::snprintf(crit, sizeof crit, "relative %.4f", tol);
-        row(crit, g, true);
+      for (double tol : {0.0005, 0.001, 0.002, 0.005}) {
+        Gravity g(K, relative(tol, 2));
+        std::snprintf(crit, sizeof crit, "relative %.4f, quadrupole", tol);
+        row(crit, g);
       }
     }
   }
@@ -336,14 +354,16 @@ int bench_gravity_accuracy(int argc, char** argv) {
 int bench_gravity_step(int argc, char** argv) {
   std::size_t n = 100000;
   int reps = 5;
-  double theta = 0.5;
-  int leaf = 12;  // octree leaf size (Octree's default)
+  GravitySettings s;  // the run's defaults unless --theta (geometric) or --relative
+  int leaf = 12;      // octree leaf size (Octree's default)
   std::string file;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (std::strcmp(argv[i], "--plummer") == 0) n = static_cast<std::size_t>(std::atof(argv[i + 1]));
     else if (std::strcmp(argv[i], "--file") == 0) file = argv[i + 1];
     else if (std::strcmp(argv[i], "--reps") == 0) reps = std::atoi(argv[i + 1]);
-    else if (std::strcmp(argv[i], "--theta") == 0) theta = std::atof(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--theta") == 0) s = geometric(std::atof(argv[i + 1]), s.order);
+    else if (std::strcmp(argv[i], "--relative") == 0) s = relative(std::atof(argv[i + 1]), s.order);
+    else if (std::strcmp(argv[i], "--order") == 0) s.order = std::atoi(argv[i + 1]);
     else if (std::strcmp(argv[i], "--leaf") == 0) leaf = std::atoi(argv[i + 1]);
     else {
       std::fprintf(stderr, "gravity-step: unknown option %s\n", argv[i]);
@@ -360,8 +380,6 @@ int bench_gravity_step(int argc, char** argv) {
     base = plummer_sphere(n, 4321);
     what = "Plummer sphere a = 0.05";
   }
-  GravitySettings s;
-  s.theta = theta;
   Gravity grav(K, s);
   Particles p = base;
   Octree tree(leaf);
@@ -371,12 +389,17 @@ int bench_gravity_step(int argc, char** argv) {
     p = base;
     const double t0 = now();
     tree.build(p, Box{}, K.support());
+    const double tb0 = now() - t0;
+    if (s.relative) grav.compute(p, tree);  // untimed: the criterion needs the previous |a|
     const double t1 = now(), c1 = cpu_now();
     st = grav.compute(p, tree);
     tg.push_back(now() - t1);
     tc.push_back(cpu_now() - c1);
-    tb.push_back(t1 - t0);
+    tb.push_back(tb0);
   }
+  char crit[64];
+  if (s.relative) std::snprintf(crit, sizeof crit, "relative %.4g, %s", s.error_tolerance, order_name(s.order));
+  else std::snprintf(crit, sizeof crit, "theta %.2f, %s", s.theta, order_name(s.order));
   double chk = 0;
   for (std::size_t i = 0; i < p.size(); ++i) chk += norm(p.acc_grav[i]) + p.potential[i];
   // FNV-1a over the bytes of acc_grav and potential: equal hashes = bitwise equal results.
@@ -388,9 +411,9 @@ int bench_gravity_step(int argc, char** argv) {
   mix(p.acc_grav.data(), p.size() * sizeof(Vec3));
   mix(p.potential.data(), p.size() * sizeof(double));
   const double g = median3(tg);
-  std::printf("gravity-step: %s, N = %zu, theta %.2f, %d threads: tree %.4f s, gravity %.4f s (CPU %.4f s), "
+  std::printf("gravity-step: %s, N = %zu, %s, %d threads: tree %.4f s, gravity %.4f s (CPU %.4f s), "
               "%.3f us/particle, %.0f interactions/particle (%.0f particle, %.0f node), checksum %.17g hash %016llx\n",
-              what.c_str(), p.size(), theta, omp_get_max_threads(), median3(tb), g, median3(tc), 1e6 * g / p.size(),
+              what.c_str(), p.size(), crit, omp_get_max_threads(), median3(tb), g, median3(tc), 1e6 * g / p.size(),
               st.interactions_per_particle, st.particle_interactions / p.size(), st.node_interactions / p.size(), chk, hash);
   return 0;
 }

@@ -59,7 +59,11 @@ namespace {
 
 constexpr int kGroup = 64;         // target group size: particles sharing one walk (at most)
 constexpr int kChunk = 32;         // targets processed together (bigger groups: in chunks)
-constexpr int kMomStride = 12;     // sizeof(Gravity::NodeMoments) / sizeof(double)
+// One node's moments, doubles at moments_[node * stride]: com[3], mass, traceless quadrupole
+// q[6] (xx, xy, xz, yy, yz, zz) -- the stride at multipole order 2 -- then at order 3 the
+// traceless octupole (10, kOct order).
+constexpr int kMass = 3, kQuad = 4, kOct3 = 10;
+constexpr int kStrideQuad = 10, kStrideOct = 20;
 constexpr int kMinMultipole = 3;   // accepted nodes this small are summed particle by particle
 
 // Softened pair: a_i += m_j * f * (x_j - x_i), phi_i -= m_j * ph (G not included).
@@ -237,6 +241,7 @@ struct SimdOps {
   void (*newton)(const double*, const double*, const int*, int, Targets&, int, int);
   void (*soft)(const SoftContext&, const int*, int, Targets&, int, int);
   void (*multipoles)(const double*, int, const int*, int, Targets&);
+  void (*octupoles)(const double*, int, const int*, int, Targets&);
 };
 
 inline void push_range(std::vector<int>& v, int begin, int end) {
@@ -251,10 +256,13 @@ inline void push_range(std::vector<int>& v, int begin, int end) {
 SimdOps simd_ops() {
 #if EMDEN_MULTI_ISA
   const int level = simd::level();
-  if (level >= 2) return {gravity_simd_avx512::newton, gravity_simd_avx512::soft, gravity_simd_avx512::multipoles};
-  if (level == 1) return {gravity_simd_avx2::newton, gravity_simd_avx2::soft, gravity_simd_avx2::multipoles};
+  if (level >= 2) return {gravity_simd_avx512::newton, gravity_simd_avx512::soft, gravity_simd_avx512::multipoles,
+          gravity_simd_avx512::octupoles};
+  if (level == 1) return {gravity_simd_avx2::newton, gravity_simd_avx2::soft, gravity_simd_avx2::multipoles,
+          gravity_simd_avx2::octupoles};
 #endif
-  return {gravity_simd_base::newton, gravity_simd_base::soft, gravity_simd_base::multipoles};
+  return {gravity_simd_base::newton, gravity_simd_base::soft, gravity_simd_base::multipoles,
+          gravity_simd_base::octupoles};
 }
 
 }  // namespace
@@ -267,17 +275,19 @@ GravitySettings GravitySettings::from_params(const Params& params) {
   s.error_tolerance = params.get_double("gravity.error_tolerance");
   s.softening = params.get_double("gravity.softening");
   s.G = params.get_double("gravity.G");
+  s.order = static_cast<int>(params.get_int("gravity.multipole_order"));
 
   if (!s.direct && s.relative && !(s.error_tolerance > 0))
     params.fail("gravity.error_tolerance", "must be > 0 with gravity.criterion = \"relative\"");
-  if (!s.direct && !s.relative && !(s.theta > 0))
+  if (!s.direct && !(s.theta > 0))  // (the relative criterion uses theta on its first call)
     params.fail("gravity.theta", "= 0 opens every node; use gravity.solver = \"direct\" for exact summation");
   return s;
 }
 
 Gravity::Gravity(const Kernel& kernel, const GravitySettings& s)
-    : kernel_(kernel), s_(s), zeta_(kernel.support()) {
+    : kernel_(kernel), s_(s), zeta_(kernel.support()), mom_stride_(s.order >= 3 ? kStrideOct : kStrideQuad) {
   if (!(s_.softening >= 0)) throw std::invalid_argument("Gravity: softening must be >= 0");
+  if (s_.order != 2 && s_.order != 3) throw std::invalid_argument("Gravity: multipole order must be 2 or 3");
   SoftKernel& sk = soft_kernel_;
   const std::vector<Kernel::GravitySegment> segs = kernel.gravity_segments();
   if (segs.empty() || segs.size() > SoftKernel::kMaxSeg) throw std::logic_error("Gravity: unexpected kernel segments");
@@ -295,13 +305,34 @@ Gravity::Gravity(const Kernel& kernel, const GravitySettings& s)
   }
 }
 
+// Index of the symmetric 3-tensor component (a <= b <= c) in the 10-entry layout
+// xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz; and of the 2-tensor (a <= b) in
+// xx, xy, xz, yy, yz, zz.
+namespace {
+constexpr int kOct[10][3] = {{0, 0, 0}, {0, 0, 1}, {0, 0, 2}, {0, 1, 1}, {0, 1, 2},
+                             {0, 2, 2}, {1, 1, 1}, {1, 1, 2}, {1, 2, 2}, {2, 2, 2}};
+inline int sym2(int a, int b) {
+  static constexpr int k[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
+  return k[a][b];
+}
+}  // namespace
+
 void Gravity::compute_moments(const Particles& p, const Octree& tree) {
   const std::vector<TreeNode>& nodes = tree.nodes();
-  moments_.resize(nodes.size());
+  const int S = mom_stride_;
+  const bool octupole = s_.order >= 3;
+  moments_.resize(nodes.size() * S);
   walk_.resize(nodes.size());
+  // Order 3: what the parent needs besides a node's moments to shift them (the trace vector
+  // T_a = O_abb of the raw octupole and s2 = sum m d^2), on a stack: in this reverse
+  // pre-order sweep a node's children are the last ones finished, the first child on top.
+  struct Shift {
+    double t[3], s2;
+  };
+  std::vector<Shift> pending;
   for (std::size_t ii = nodes.size(); ii-- > 0;) {
     const TreeNode& n = nodes[ii];
-    NodeMoments& M = moments_[ii];
+    double* M = moments_.data() + ii * S;
     double m = 0, cx = 0, cy = 0, cz = 0, rs = 0;
     double q[6] = {0, 0, 0, 0, 0, 0};
     if (n.leaf) {
@@ -315,12 +346,12 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
       }
     } else {
       for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes[c].next) {
-        const NodeMoments& C = moments_[c];
-        m += C.mass;
-        cx += C.mass * C.com[0];
-        cy += C.mass * C.com[1];
-        cz += C.mass * C.com[2];
-        rs = std::max(rs, C.rsoft);
+        const double* C = moments_.data() + static_cast<std::size_t>(c) * S;
+        m += C[kMass];
+        cx += C[kMass] * C[0];
+        cy += C[kMass] * C[1];
+        cz += C[kMass] * C[2];
+        rs = std::max(rs, walk_[c].rsoft);
       }
     }
     if (m > 0) {
@@ -348,37 +379,81 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
         add(p.mass[j], p.pos[j].x - cx, p.pos[j].y - cy, p.pos[j].z - cz);
     } else {
       for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes[c].next) {
-        const NodeMoments& C = moments_[c];
-        for (int k = 0; k < 6; ++k) q[k] += C.q[k];
-        add(C.mass, C.com[0] - cx, C.com[1] - cy, C.com[2] - cz);
+        const double* C = moments_.data() + static_cast<std::size_t>(c) * S;
+        for (int k = 0; k < 6; ++k) q[k] += C[kQuad + k];
+        add(C[kMass], C[0] - cx, C[1] - cy, C[2] - cz);
       }
     }
-    M.com[0] = cx;
-    M.com[1] = cy;
-    M.com[2] = cz;
-    M.mass = m;
-    for (int k = 0; k < 6; ++k) M.q[k] = q[k];
-    M.rsoft = rs;
+    M[0] = cx;
+    M[1] = cy;
+    M[2] = cz;
+    M[kMass] = m;
+    for (int k = 0; k < 6; ++k) M[kQuad + k] = q[k];
+    if (octupole) {
+      // Raw third moments O_abc = sum m d_a d_b d_c about the COM and s2 = sum m d^2: from
+      // the particles in a leaf; otherwise shifted from each child's (raw second moments
+      // S_ab = (Q_ab + s2 delta_ab) / 3, raw O from its traceless part and trace vector):
+      //   O_abc = sum_c [O'_abc + S'_ab D_c + S'_ac D_b + S'_bc D_a + m' D_a D_b D_c],
+      //   s2 = sum_c [s2' + m' D^2],  D = child COM - COM (the children's first moments
+      //   about their own COMs vanish).
+      double o[10] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0}, s2 = 0;
+      if (n.leaf) {
+        for (int j = n.begin; j < n.begin + n.count; ++j) {
+          const double d[3] = {p.pos[j].x - cx, p.pos[j].y - cy, p.pos[j].z - cz};
+          const double mj = p.mass[j];
+          for (int k = 0; k < 10; ++k) o[k] += mj * d[kOct[k][0]] * d[kOct[k][1]] * d[kOct[k][2]];
+          s2 += mj * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        }
+      } else {
+        for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes[c].next) {
+          const double* C = moments_.data() + static_cast<std::size_t>(c) * S;
+          const Shift sh = pending.back();
+          pending.pop_back();
+          const double mc = C[kMass], s2c = sh.s2;
+          const double D[3] = {C[0] - cx, C[1] - cy, C[2] - cz};
+          double sc[6];
+          for (int k = 0; k < 6; ++k) sc[k] = C[kQuad + k] / 3.0;
+          sc[0] += s2c / 3.0;
+          sc[3] += s2c / 3.0;
+          sc[5] += s2c / 3.0;
+          const double* tc = sh.t;
+          for (int k = 0; k < 10; ++k) {
+            const int a = kOct[k][0], b = kOct[k][1], e = kOct[k][2];
+            const double raw = C[kOct3 + k] + 0.2 * ((b == e ? tc[a] : 0.0) + (a == e ? tc[b] : 0.0) + (a == b ? tc[e] : 0.0));
+            o[k] += raw + sc[sym2(a, b)] * D[e] + sc[sym2(a, e)] * D[b] + sc[sym2(b, e)] * D[a] + mc * D[a] * D[b] * D[e];
+          }
+          s2 += s2c + mc * (D[0] * D[0] + D[1] * D[1] + D[2] * D[2]);
+        }
+      }
+      // Trace vector T_a = O_abb and the traceless octupole O_abc - (T_a d_bc + T_b d_ac + T_c d_ab) / 5,
+      // which is all the field needs (the third derivatives of 1/r are traceless).
+      const double t[3] = {o[0] + o[3] + o[5], o[1] + o[6] + o[8], o[2] + o[7] + o[9]};
+      for (int k = 0; k < 10; ++k) {
+        const int a = kOct[k][0], b = kOct[k][1], e = kOct[k][2];
+        M[kOct3 + k] = o[k] - 0.2 * ((b == e ? t[a] : 0.0) + (a == e ? t[b] : 0.0) + (a == b ? t[e] : 0.0));
+      }
+      pending.push_back({{t[0], t[1], t[2]}, s2});
+    }
+    double l2 = 0;
     if (node_size_ == NodeSize::CellSide) {
-      M.l2 = 4 * n.half * n.half;
+      l2 = 4 * n.half * n.half;
     } else {
-      double l2 = 0;
       const double c[3] = {cx, cy, cz};
       for (int k = 0; k < 3; ++k) {
         const double e = std::max(std::abs(c[k] - n.bmin[k]), std::abs(n.bmax[k] - c[k]));
         l2 += e * e;
       }
-      M.l2 = 4 * l2;
+      l2 *= 4;
     }
     gravity_detail::WalkNode& w = walk_[ii];
     for (int k = 0; k < 3; ++k) {
       w.bmin[k] = n.bmin[k];
       w.bmax[k] = n.bmax[k];
-      w.com[k] = M.com[k];
+      w.com[k] = M[k];
     }
-    w.l2 = M.l2;
-    w.rsoft = M.rsoft;
-    w.gml2 = s_.G * M.mass * M.l2;
+    w.l2 = l2;
+    w.rsoft = rs;
+    w.gml2 = s_.G * m * l2;
     w.next = n.next;
     w.begin = n.begin;
     w.count = n.count;
@@ -392,15 +467,15 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
 // cell).  Octree leaves alone hold ~3 particles on average and octree levels differ by a
 // factor 8 in count, so merging keeps groups near kGroup whatever N is.
 namespace {
-// (mom may be null: then rsoft is left 0, for group_starts)
-void group_children(const std::vector<TreeNode>& nodes, const std::vector<Gravity::NodeMoments>* mom, int i,
+// (walk may be null: then rsoft is left 0, for group_starts)
+void group_children(const std::vector<TreeNode>& nodes, const std::vector<gravity_detail::WalkNode>* walk, int i,
                     std::vector<gravity_detail::Group>& groups) {
   bool open = false;  // the last group may still take the next sibling
   const TreeNode& nd = nodes[i];
   for (int c = i + 1; c < nd.next; c = nodes[c].next) {
     const TreeNode& ch = nodes[c];
     if (ch.count > kGroup && !ch.leaf) {
-      group_children(nodes, mom, c, groups);
+      group_children(nodes, walk, c, groups);
       open = false;
       continue;
     }
@@ -411,9 +486,9 @@ void group_children(const std::vector<TreeNode>& nodes, const std::vector<Gravit
         g.bmin[k] = std::min(g.bmin[k], ch.bmin[k]);
         g.bmax[k] = std::max(g.bmax[k], ch.bmax[k]);
       }
-      if (mom) g.rsoft = std::max(g.rsoft, (*mom)[c].rsoft);
+      if (walk) g.rsoft = std::max(g.rsoft, (*walk)[c].rsoft);
     } else {
-      groups.push_back({ch.begin, ch.begin + ch.count, ch.bmin, ch.bmax, mom ? (*mom)[c].rsoft : 0.0});
+      groups.push_back({ch.begin, ch.begin + ch.count, ch.bmin, ch.bmax, walk ? (*walk)[c].rsoft : 0.0});
       open = true;
     }
   }
@@ -421,20 +496,20 @@ void group_children(const std::vector<TreeNode>& nodes, const std::vector<Gravit
 }  // namespace
 
 namespace {
-// Every target group of the tree, in order (rsoft from mom, or 0 without it).
-void all_groups(const std::vector<TreeNode>& nodes, const std::vector<Gravity::NodeMoments>* mom,
+// Every target group of the tree, in order (rsoft from walk, or 0 without it).
+void all_groups(const std::vector<TreeNode>& nodes, const std::vector<gravity_detail::WalkNode>* walk,
                 std::vector<gravity_detail::Group>& groups) {
   groups.clear();
   if (nodes.empty()) return;
   if (nodes[0].leaf || nodes[0].count <= kGroup)
     groups.push_back({nodes[0].begin, nodes[0].begin + nodes[0].count, nodes[0].bmin, nodes[0].bmax,
-                      mom ? (*mom)[0].rsoft : 0.0});
+                      walk ? (*walk)[0].rsoft : 0.0});
   else
-    group_children(nodes, mom, 0, groups);
+    group_children(nodes, walk, 0, groups);
 }
 }  // namespace
 
-void Gravity::make_groups(const Octree& tree) { all_groups(tree.nodes(), &moments_, groups_); }
+void Gravity::make_groups(const Octree& tree) { all_groups(tree.nodes(), &walk_, groups_); }
 
 std::vector<int> Gravity::group_starts(const Octree& tree) {
   std::vector<gravity_detail::Group> groups;
@@ -483,12 +558,10 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
   const double G = s_.G;
   const double tol = s_.error_tolerance;
   const bool relative = s_.relative;
+  const bool octupole = s_.order >= 3;
   const gravity_detail::WalkNode* walk = walk_.data();
-  static_assert(sizeof(NodeMoments) == kMomStride * sizeof(double) && offsetof(NodeMoments, mass) == 3 * sizeof(double) &&
-                    offsetof(NodeMoments, q) == 4 * sizeof(double),
-                "NodeMoments layout: com, mass, q contiguous");
   static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 must be three packed doubles");
-  const double* mom_d = reinterpret_cast<const double*>(moments_.data());
+  const double* mom_d = moments_.data();
   const double* pos = reinterpret_cast<const double*>(p.pos.data());
   const double* mass = p.mass.data();
   const double* eps = eps_.data();
@@ -622,7 +695,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
           T.az[t] += T.saz[t];
           T.pot[t] += T.spot[t];
         }
-        ops.multipoles(mom_d, kMomStride, L.nodes.data(), n_mp, T);
+        (octupole ? ops.octupoles : ops.multipoles)(mom_d, mom_stride_, L.nodes.data(), n_mp, T);
         for (int t = 0; t < T.n; ++t) {
           p.acc_grav[T.idx[t]] = Vec3(G * T.ax[t], G * T.ay[t], G * T.az[t]);
           p.potential[T.idx[t]] = -G * T.pot[t];

@@ -14,7 +14,8 @@
 //
 // Tree solver: Barnes-Hut on the shared octree, one walk per target group (up to 64
 // particles of consecutive small nodes; they share one interaction list), multipoles up
-// to the traceless quadrupole about the centre of mass.  gravity.cpp documents the opening
+// to the traceless quadrupole (gravity.multipole_order = 2) or octupole (3) about the centre
+// of mass.  gravity.cpp documents the opening
 // criteria, the cost and the reproducibility guarantees.
 #pragma once
 
@@ -79,13 +80,15 @@ struct SoftKernel {
 struct GravitySettings {
   double G = 1;
   bool direct = false;           // gravity.solver = "direct": O(N^2) summation
+  // (the defaults are the parameters' defaults, param_schema.cpp)
   double theta = 0.5;            // geometric opening angle (also the relative criterion's fallback)
-  bool relative = false;         // gravity.criterion = "relative" (GADGET-2 style)
+  bool relative = true;          // gravity.criterion = "relative" (GADGET-2 style), else geometric
   double error_tolerance = 0.002;
+  int order = 3;                 // gravity.multipole_order: 2 quadrupole, 3 octupole nodes
   double softening = 0;          // > 0: fixed softening length eps used as the kernel's h
                                  // for every particle; 0: adaptive, eps_i = h_i
   // Reads gravity.*; params.fail() on contradictory settings (relative criterion with
-  // error_tolerance 0; geometric tree with theta 0).
+  // error_tolerance 0; tree with theta 0).
   static GravitySettings from_params(const Params& params);
 };
 
@@ -101,7 +104,7 @@ class Gravity {
 
   // Computes p.acc_grav and p.potential (specific, G included) for every particle.
   // The tree must have been built on p (same order) and refit; the node multipoles (mass,
-  // centre of mass, traceless quadrupole about it, max softening radius) are computed here
+  // centre of mass, traceless quadrupole and octupole about it, max softening radius) are computed here
   // each call.  With settings.direct it calls compute_direct and ignores the tree.
   // Throws InputError for periodic boxes (not supported).
   // With `active` (block steps) only the particles with active[i] != 0 are computed (every
@@ -128,14 +131,6 @@ class Gravity {
   enum class NodeSize { CellSide, ComCorner };
   void set_node_size(NodeSize n) { node_size_ = n; }
 
-  struct NodeMoments {   // per tree node, same index as Octree::nodes()
-    double com[3];
-    double mass;
-    double q[6];         // traceless quadrupole about com: xx, xy, xz, yy, yz, zz
-    double rsoft;        // max softening radius zeta * eps over the node's particles
-    double l2;           // (node size)^2 for the opening criteria
-  };
-
  private:
   void compute_moments(const Particles& p, const Octree& tree);
   void make_groups(const Octree& tree);
@@ -145,7 +140,8 @@ class Gravity {
   GravitySettings s_;
   double zeta_;
   NodeSize node_size_ = NodeSize::ComCorner;
-  std::vector<NodeMoments> moments_;
+  int mom_stride_;                // doubles per node in moments_ (gravity.cpp: layout)
+  std::vector<double> moments_;   // per tree node: com, mass, quadrupole (and octupole)
   std::vector<gravity_detail::WalkNode> walk_;
   std::vector<double> eps_;     // per particle softening length (the kernel's h)
   std::vector<double> epsinv_;  // 1 / eps_

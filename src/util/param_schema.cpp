@@ -108,11 +108,12 @@ const std::vector<ParamSpec>& param_schema() {
 
       // ---------------------------------------------------------------- gravity
       {"gravity.enabled", T::Bool, "false", "", "self-gravity on or off"},
-      {"gravity.solver", T::String, "\"tree\"", "", "tree (Barnes-Hut, quadrupole) or direct (O(N^2) summation, for testing)", {"tree", "direct"}},
-      {"gravity.theta", T::Float, "0.5", "-", "tree opening angle", {}, 0, 2},
-      {"gravity.criterion", T::String, "\"geometric\"", "", "opening criterion: geometric (theta) or relative (force error, with theta as a fallback)",
+      {"gravity.solver", T::String, "\"tree\"", "", "tree (Barnes-Hut, see gravity.multipole_order) or direct (O(N^2) summation, for testing)", {"tree", "direct"}},
+      {"gravity.theta", T::Float, "0.5", "-", "tree opening angle of the geometric criterion (the relative criterion's on the first call)", {}, 0, 2},
+      {"gravity.criterion", T::String, "\"relative\"", "", "opening criterion: relative (a node is used if G M l^2 / d^4 <= error_tolerance times the previous acceleration, GADGET style; theta on the first call) or geometric (l / d < theta)",
        {"geometric", "relative"}},
-      {"gravity.error_tolerance", T::Float, "0.002", "-", "relative criterion: accepted fraction of |a|", {}, 0, 1},
+      {"gravity.multipole_order", T::Int, "3", "-", "tree nodes act through multipoles up to this order: 2 quadrupole, 3 octupole", {}, 2, 3},
+      {"gravity.error_tolerance", T::Float, "0.002", "-", "relative criterion: accepted force error as a fraction of the previous acceleration", {}, 0, 1},
       {"gravity.softening", T::Float, "0.0", "code length", "fixed softening length; 0 means adaptive softening with eps = h", {}, 0, 1e300},
       {"gravity.G", T::Float, "1.0", "code units", "gravitational constant in code units", {}, 0, 1e300},
 

@@ -280,15 +280,18 @@ TEST(BlockSteps, RestartFromBetweenSynchronisationPointsIsBitwise) {
 
 TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
   // tests/reference/global_steps/commands.sh: energy.txt of four runs made before block
-  // steps existed (commit 5528142).  time.individual_steps = false must give the same bytes.
+  // steps existed (commit 5528142).  time.individual_steps = false must give the same bytes,
+  // with that time's gravity defaults (geometric criterion, quadrupole nodes; since then
+  // the relative criterion with octupoles).
   TempDir tmp;
   const std::string ref = "tests/reference/global_steps/";
   ASSERT_TRUE(fs::exists(ref + "sod.energy.txt")) << "run from the repository root";
+  const std::string old_gravity = " --set gravity.criterion='\"geometric\"' --set gravity.multipole_order=2";
   const std::vector<std::pair<std::string, std::string>> runs = {
       {"sod", "params/sod.toml --set ic.spacing=0.03125 --set time.end=0.05"},
-      {"evr", "params/evrard.toml --set ic.particles=2000 --set time.end=0.6"},
+      {"evr", "params/evrard.toml --set ic.particles=2000 --set time.end=0.6" + old_gravity},
       {"sed", "params/sedov.toml --set ic.particles=3000 --set time.end=0.01 --set viscosity.switch='\"morris_monaghan\"'"},
-      {"cloud", "params/turbulent_cloud.toml --set ic.particles=2000 --set time.end=0.02"},
+      {"cloud", "params/turbulent_cloud.toml --set ic.particles=2000 --set time.end=0.02" + old_gravity},
   };
   for (const auto& [name, args] : runs) {
     const std::string out = tmp / name;

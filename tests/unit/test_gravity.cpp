@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <random>
 #include <vector>
@@ -251,25 +252,86 @@ TEST(Gravity, TreeMatchesDirectSummation) {
     tree.build(p, Box{}, 2.0);
     Particles ref = p;
     Gravity(Kernel("cubic"), GravitySettings{}).compute_direct(ref);
-    ErrorStats e[6];
-    for (int k = 0; k < 6; ++k) {
-      GravitySettings s;
-      s.theta = thetas[k];
-      e[k] = tree_vs_direct(p, tree, ref, s);
-      std::printf("  %-15s theta %.2f: median %.2e  p99 %.2e  max %.2e  interactions/particle %.0f\n", name,
-                  thetas[k], e[k].median, e[k].p99, e[k].max, e[k].ipp);
-      if (k > 0) {
-        EXPECT_GT(e[k].median, e[k - 1].median) << name << ": error must grow with theta";
-        EXPECT_LT(e[k].ipp, e[k - 1].ipp) << name << ": cost must fall with theta";
+    ErrorStats e[2][6];
+    for (int order : {2, 3}) {
+      ErrorStats* eo = e[order - 2];
+      for (int k = 0; k < 6; ++k) {
+        GravitySettings s;
+        s.relative = false;
+        s.order = order;
+        s.theta = thetas[k];
+        eo[k] = tree_vs_direct(p, tree, ref, s);
+        std::printf("  %-15s order %d theta %.2f: median %.2e  p99 %.2e  max %.2e  interactions/particle %.0f\n",
+                    name, order, thetas[k], eo[k].median, eo[k].p99, eo[k].max, eo[k].ipp);
+        if (k > 0) {
+          EXPECT_GT(eo[k].median, eo[k - 1].median) << name << ": error must grow with theta";
+          EXPECT_LT(eo[k].ipp, eo[k - 1].ipp) << name << ": cost must fall with theta";
+        }
       }
+      const double order_02_04 = std::log2(eo[2].median / eo[0].median);
+      const double order_025_05 = std::log2(eo[3].median / eo[1].median);
+      std::printf("  %-15s order %d: error order in theta: %.2f (0.2 -> 0.4), %.2f (0.25 -> 0.5)\n", name, order,
+                  order_02_04, order_025_05);
+      // The truncation error of an order-p expansion goes as theta^(p+1), less cleanly here
+      // than for one node (MultipoleErrorFallsAtTheExpansionOrder): theta also changes the
+      // lists.  Measured: 3.1-4.4 (quadrupole), 3.1-5.4 (octupole).
+      EXPECT_GT(order_02_04, order == 2 ? 2.5 : 2.8) << name;
+      EXPECT_GT(order_025_05, order == 2 ? 2.5 : 2.8) << name;
+      EXPECT_LT(eo[3].p99, 1e-2) << name << " at theta = 0.5";
     }
-    const double order_02_04 = std::log2(e[2].median / e[0].median);
-    const double order_025_05 = std::log2(e[3].median / e[1].median);
-    std::printf("  %-15s error order in theta: %.2f (0.2 -> 0.4), %.2f (0.25 -> 0.5)\n", name, order_02_04,
-                order_025_05);
-    EXPECT_GT(order_02_04, 2.5) << name;
-    EXPECT_GT(order_025_05, 2.5) << name;
-    EXPECT_LT(e[3].p99, 1e-2) << name << " at theta = 0.5";
+    for (int k = 0; k < 6; ++k)  // same lists, one more term
+      EXPECT_LT(e[1][k].median, 0.7 * e[0][k].median) << name << " theta " << thetas[k];
+  }
+}
+
+// One node's field far away: a lumpy cluster of random masses acting on a distant particle
+// through a single accepted node, whose moments are assembled from its children's (the
+// parallel-axis shifts).  The relative error must fall as (size / R)^(p+1) for order p --
+// a factor 8 (quadrupole) or 16 (octupole) per doubling of R -- and so would not, were any
+// moment or shift wrong (a wrong octupole leaves the octupole run at a factor 8).
+TEST(Gravity, MultipoleErrorFallsAtTheExpansionOrder) {
+  const Kernel K("cubic");
+  const int nc = 400;
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  const Vec3 dir = Vec3(1.0, 0.7, 0.4) / norm(Vec3(1.0, 0.7, 0.4));
+  for (int order : {2, 3}) {
+    double err_a[3], err_p[3];
+    const double Rs[3] = {8, 16, 32};
+    for (int r = 0; r < 3; ++r) {
+      std::mt19937_64 rr(7);  // the same cluster at every distance
+      Particles p = make(nc + 1);
+      for (int i = 0; i < nc; ++i) {
+        p.pos[i] = Vec3(U(rr), U(rr) * 0.8, U(rr) * 0.6);
+        if (i % 7 == 0) p.pos[i] = Vec3(0.9, 0.1, 0.5) + (p.pos[i] - Vec3(0.5, 0.4, 0.3)) * 0.1;  // a lump
+        p.mass[i] = 0.5 + U(rr);
+        p.h[i] = 1e-3;
+      }
+      p.pos[nc] = Vec3(0.5, 0.4, 0.3) + dir * Rs[r];
+      p.mass[nc] = 1e-3;
+      p.h[nc] = 1e-3;
+      Octree tree;
+      tree.build(p, Box{}, K.support());
+      Particles ref = p;
+      GravitySettings s;
+      s.relative = false;
+      s.theta = 1.0;
+      s.order = order;
+      Gravity g(K, s);
+      g.compute_direct(ref);
+      const GravityStats st = g.compute(p, tree);
+      std::size_t t = 0;
+      while (p.id[t] != static_cast<std::uint64_t>(nc + 1)) ++t;
+      err_a[r] = norm(p.acc_grav[t] - ref.acc_grav[t]) / norm(ref.acc_grav[t]);
+      err_p[r] = std::abs(p.potential[t] - ref.potential[t]) / std::abs(ref.potential[t]);
+      EXPECT_GT(st.node_interactions, 0) << "the cluster must act as a node";
+    }
+    for (int r = 0; r + 1 < 3; ++r) {
+      const double oa = std::log2(err_a[r] / err_a[r + 1]), op = std::log2(err_p[r] / err_p[r + 1]);
+      std::printf("  order %d, R %2.0f -> %2.0f: |da|/|a| %.2e -> %.2e (order %.2f), |dphi|/|phi| %.2e -> %.2e (order %.2f)\n",
+                  order, Rs[r], Rs[r + 1], err_a[r], err_a[r + 1], oa, err_p[r], err_p[r + 1], op);
+      EXPECT_NEAR(oa, order + 1, 0.4) << "acceleration, order " << order;
+      EXPECT_NEAR(op, order + 1, 0.4) << "potential, order " << order;
+    }
   }
 }
 
@@ -294,26 +356,37 @@ TEST(Gravity, TreeHandlesLeafSizesAndCoincidentParticles) {
 
 TEST(Gravity, RelativeCriterionAfterFirstCall) {
   const Kernel K("cubic");
-  Particles p = plummer(5000, 6, 0.08, 0.8, 21);
+  Particles p0 = plummer(5000, 6, 0.08, 0.8, 21);
   Octree tree;
-  tree.build(p, Box{}, K.support());
-  Particles ref = p;
-  GravitySettings s;
-  s.relative = true;
-  s.error_tolerance = 0.002;
-  Gravity grav(K, s);
-  grav.compute_direct(ref);
-  grav.compute(p, tree);  // no |a_old| yet: geometric fallback
-  const GravityStats st = grav.compute(p, tree);
-  std::vector<double> e(p.size());
-  for (std::size_t i = 0; i < p.size(); ++i) e[i] = norm(p.acc_grav[i] - ref.acc_grav[i]) / norm(ref.acc_grav[i]);
-  std::sort(e.begin(), e.end());
-  std::printf("  relative 0.002: median %.2e p99 %.2e max %.2e  interactions/particle %.0f\n", e[e.size() / 2],
-              e[e.size() * 99 / 100], e.back(), st.interactions_per_particle);
-  EXPECT_LT(e[e.size() / 2], 1.5e-5);
-  EXPECT_LT(e[e.size() * 99 / 100], 8e-5);
-  EXPECT_LT(e.back(), 3e-4);
-  EXPECT_LT(st.interactions_per_particle, 0.5 * p.size());
+  tree.build(p0, Box{}, K.support());
+  Particles ref = p0;
+  Gravity(K, GravitySettings{}).compute_direct(ref);
+  // Bounds: the quadrupole's measured errors (2026-12: 5.7e-6, 3.2e-5, 9.5e-5) with some
+  // room; the octupole (the default; measured 1.8e-6, 9.7e-6, 2.1e-5, with the same lists)
+  // must stay below half the quadrupole's.
+  struct Bound {
+    int order;
+    double median, p99, max;
+  };
+  for (const Bound b : {Bound{2, 1.5e-5, 8e-5, 3e-4}, Bound{3, 2.8e-6, 1.6e-5, 4.7e-5}}) {
+    Particles p = p0;
+    GravitySettings s;
+    s.relative = true;
+    s.error_tolerance = 0.002;
+    s.order = b.order;
+    Gravity grav(K, s);
+    grav.compute(p, tree);  // no |a_old| yet: geometric fallback
+    const GravityStats st = grav.compute(p, tree);
+    std::vector<double> e(p.size());
+    for (std::size_t i = 0; i < p.size(); ++i) e[i] = norm(p.acc_grav[i] - ref.acc_grav[i]) / norm(ref.acc_grav[i]);
+    std::sort(e.begin(), e.end());
+    std::printf("  relative 0.002, order %d: median %.2e p99 %.2e max %.2e  interactions/particle %.0f\n", b.order,
+                e[e.size() / 2], e[e.size() * 99 / 100], e.back(), st.interactions_per_particle);
+    EXPECT_LT(e[e.size() / 2], b.median) << b.order;
+    EXPECT_LT(e[e.size() * 99 / 100], b.p99) << b.order;
+    EXPECT_LT(e.back(), b.max) << b.order;
+    EXPECT_LT(st.interactions_per_particle, 0.5 * p.size());
+  }
 }
 
 // ---------------------------------------------------------------- potential energy
@@ -404,12 +477,14 @@ TEST(Gravity, TreeMomentumErrorIsSmall) {
 TEST(Gravity, BitwiseIdenticalForOneAndTwoThreads) {
   const Kernel K("cubic");
   const int saved = omp_get_max_threads();
-  for (bool relative : {false, true}) {
+  for (int variant = 0; variant < 4; ++variant) {
+    const bool relative = variant & 1;
     Particles base = plummer(6000, 5, 0.1, 0.8, 71);  // above the serial threshold (4096)
     Octree tree;
     tree.build(base, Box{}, K.support());
     GravitySettings s;
     s.relative = relative;
+    s.order = variant < 2 ? 2 : 3;
     std::vector<Particles> out;
     for (int threads : {1, 2}) {
       omp_set_num_threads(threads);
@@ -444,19 +519,25 @@ TEST(Gravity, BitwiseIdenticalForEverySimdPath) {
   Octree tree;
   tree.build(base, Box{}, K.support());
   const int saved = simd::level();
-  std::vector<Particles> out;
-  for (int level = 0; level <= simd::max_level(); ++level) {
-    simd::set_level(level);
-    ASSERT_EQ(simd::level(), level);
-    Particles p = base;
-    Gravity(K, GravitySettings{}).compute(p, tree);
-    out.push_back(p);
-  }
-  simd::set_level(saved);
-  std::printf("  SIMD levels compared: %zu\n", out.size());
-  for (std::size_t k = 1; k < out.size(); ++k) {
-    EXPECT_EQ(0, std::memcmp(out[0].acc_grav.data(), out[k].acc_grav.data(), base.size() * sizeof(Vec3))) << k;
-    EXPECT_EQ(0, std::memcmp(out[0].potential.data(), out[k].potential.data(), base.size() * sizeof(double))) << k;
+  for (int order : {2, 3}) {
+    GravitySettings s;
+    s.order = order;
+    std::vector<Particles> out;
+    for (int level = 0; level <= simd::max_level(); ++level) {
+      simd::set_level(level);
+      ASSERT_EQ(simd::level(), level);
+      Particles p = base;
+      Gravity g(K, s);
+      g.compute(p, tree);
+      g.compute(p, tree);  // the relative criterion (the default) after the first call
+      out.push_back(p);
+    }
+    simd::set_level(saved);
+    std::printf("  order %d: SIMD levels compared: %zu\n", order, out.size());
+    for (std::size_t k = 1; k < out.size(); ++k) {
+      EXPECT_EQ(0, std::memcmp(out[0].acc_grav.data(), out[k].acc_grav.data(), base.size() * sizeof(Vec3))) << k;
+      EXPECT_EQ(0, std::memcmp(out[0].potential.data(), out[k].potential.data(), base.size() * sizeof(double))) << k;
+    }
   }
 }
 
@@ -479,16 +560,20 @@ TEST(Gravity, SettingsFromParams) {
   GravitySettings s = GravitySettings::from_params(prm);
   EXPECT_EQ(s.G, 1.0);
   EXPECT_FALSE(s.direct);
-  EXPECT_FALSE(s.relative);
+  EXPECT_TRUE(s.relative);
+  EXPECT_EQ(s.order, 3);
+  EXPECT_EQ(s.error_tolerance, 0.002);
   EXPECT_EQ(s.theta, 0.5);
   EXPECT_EQ(s.softening, 0.0);
   prm.set("gravity.solver", std::string("direct"));
-  prm.set("gravity.criterion", std::string("relative"));
+  prm.set("gravity.criterion", std::string("geometric"));
+  prm.set("gravity.multipole_order", std::int64_t{2});
   prm.set("gravity.softening", 0.01);
   prm.set("gravity.G", 2.5);
   s = GravitySettings::from_params(prm);
   EXPECT_TRUE(s.direct);
-  EXPECT_TRUE(s.relative);
+  EXPECT_FALSE(s.relative);
+  EXPECT_EQ(s.order, 2);
   EXPECT_EQ(s.softening, 0.01);
   EXPECT_EQ(s.G, 2.5);
 

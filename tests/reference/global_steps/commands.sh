@@ -1,6 +1,8 @@
 # The runs whose energy.txt files are stored here, made with the global-step integrator
 # before block time steps existed (commit 5528142).  tests/unit/test_block_steps.cpp reruns
-# them with time.individual_steps = false and requires every row to match byte for byte.
+# them with time.individual_steps = false and requires every row to match byte for byte
+# (the gravity runs with gravity.criterion = "geometric" and gravity.multipole_order = 2,
+# the defaults of that time).
 E=bin/emden P=params
 $E run $P/sod.toml --set output.dir='"sod"' --set ic.spacing=0.03125 --set time.end=0.05 --set run.threads=2
 $E run $P/evrard.toml --set output.dir='"evr"' --set ic.particles=2000 --set time.end=0.6 --set run.threads=2
