@@ -324,13 +324,14 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
   moments_.resize(nodes.size() * S);
   walk_.resize(nodes.size());
   // Order 3: what the parent needs besides a node's moments to shift them (the trace vector
-  // T_a = O_abb of the raw octupole and s2 = sum m d^2), on a stack: in this reverse
-  // pre-order sweep a node's children are the last ones finished, the first child on top.
+  // T_a = O_abb of the raw octupole and s2 = sum m d^2), on a stack: in a reverse pre-order
+  // sweep a node's children are the last ones finished, the first child on top.
   struct Shift {
     double t[3], s2;
   };
-  std::vector<Shift> pending;
-  for (std::size_t ii = nodes.size(); ii-- > 0;) {
+  // One node from its particles or its children (done before it); child_shift(c) hands
+  // over child c's Shift, push(Shift) passes this node's on.
+  auto one_node = [&](std::size_t ii, auto&& child_shift, auto&& push) {
     const TreeNode& n = nodes[ii];
     double* M = moments_.data() + ii * S;
     double m = 0, cx = 0, cy = 0, cz = 0, rs = 0;
@@ -407,8 +408,7 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
       } else {
         for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes[c].next) {
           const double* C = moments_.data() + static_cast<std::size_t>(c) * S;
-          const Shift sh = pending.back();
-          pending.pop_back();
+          const Shift sh = child_shift(c);
           const double mc = C[kMass], s2c = sh.s2;
           const double D[3] = {C[0] - cx, C[1] - cy, C[2] - cz};
           double sc[6];
@@ -432,7 +432,7 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
         const int a = kOct[k][0], b = kOct[k][1], e = kOct[k][2];
         M[kOct3 + k] = o[k] - 0.2 * ((b == e ? t[a] : 0.0) + (a == e ? t[b] : 0.0) + (a == b ? t[e] : 0.0));
       }
-      pending.push_back({{t[0], t[1], t[2]}, s2});
+      push(Shift{{t[0], t[1], t[2]}, s2});
     }
     double l2 = 0;
     if (node_size_ == NodeSize::CellSide) {
@@ -458,7 +458,45 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
     w.begin = n.begin;
     w.count = n.count;
     w.flags = (n.leaf ? gravity_detail::WalkNode::kLeaf : 0) | (m > 0 ? 0 : gravity_detail::WalkNode::kMassless);
+  };
+  // Subtrees of at most `cut` particles are independent: swept in parallel, each with its
+  // own stack, their roots' Shifts kept; then the nodes above them, serially.  Every node
+  // does the same arithmetic in either sweep, so the moments do not depend on the threads.
+  const int nn = static_cast<int>(nodes.size());
+  const int cut = std::max(4096, nodes.empty() ? 0 : nodes[0].count / 64);
+  std::vector<int> roots;  // subtree roots, in pre-order (ascending index)
+  for (int i = 0; i < nn;) {
+    if (nodes[i].count <= cut) {
+      roots.push_back(i);
+      i = nodes[i].next;
+    } else {
+      ++i;
+    }
   }
+  std::vector<Shift> root_shift(roots.size());
+  const int nroots = static_cast<int>(roots.size());
+#pragma omp parallel for schedule(dynamic) if (nroots > 1)
+  for (int k = 0; k < nroots; ++k) {
+    std::vector<Shift> stack;
+    auto pop = [&stack](int) {
+      const Shift sh = stack.back();
+      stack.pop_back();
+      return sh;
+    };
+    auto push = [&stack](const Shift& sh) { stack.push_back(sh); };
+    for (int ii = nodes[roots[k]].next; ii-- > roots[k];) one_node(static_cast<std::size_t>(ii), pop, push);
+    if (octupole) root_shift[k] = stack.back();
+  }
+  std::vector<Shift> stack;
+  auto top_child = [&](int c) {
+    if (nodes[c].count <= cut) return root_shift[std::lower_bound(roots.begin(), roots.end(), c) - roots.begin()];
+    const Shift sh = stack.back();
+    stack.pop_back();
+    return sh;
+  };
+  auto push = [&stack](const Shift& sh) { stack.push_back(sh); };
+  for (int ii = nn; ii-- > 0;)
+    if (nodes[ii].count > cut) one_node(static_cast<std::size_t>(ii), top_child, push);
 }
 
 // Target groups: a node with at most kGroup particles is a group; the children of a bigger
