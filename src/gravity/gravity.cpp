@@ -152,7 +152,6 @@ struct SoftContext {
   const double* mass;
   const double* eps;   // softening lengths
   const double* epsinv; // 1 / eps
-  const double* rsoft2; // (zeta eps)^2
   double zeta;         // kernel support in units of h
   const Kernel* kernel;
   const SoftKernel* sk;
@@ -317,7 +316,7 @@ inline int sym2(int a, int b) {
 }
 }  // namespace
 
-void Gravity::compute_moments(const Particles& p, const Octree& tree) {
+void Gravity::compute_moments(const Particles& p, const Octree& tree, const double* eps) {
   const std::vector<TreeNode>& nodes = tree.nodes();
   const int S = mom_stride_;
   const bool octupole = s_.order >= 3;
@@ -343,7 +342,7 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree) {
         cx += mj * p.pos[j].x;
         cy += mj * p.pos[j].y;
         cz += mj * p.pos[j].z;
-        rs = std::max(rs, zeta_ * eps_[j]);
+        rs = std::max(rs, zeta_ * eps[j]);
       }
     } else {
       for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes[c].next) {
@@ -575,15 +574,14 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
   if (nodes.empty() || nodes[0].count != static_cast<int>(n))
     throw std::logic_error("Gravity::compute: the tree was not built on these particles");
 
-  eps_.resize(n);
+  // Softening lengths: the smoothing lengths themselves (adaptive), or a copy of the fixed
+  // one; and their inverses.  (Memory: 8 bytes per particle each, so no more arrays here.)
+  if (s_.softening > 0) eps_.assign(n, s_.softening);
+  else eps_.clear();
+  const double* eps = s_.softening > 0 ? eps_.data() : p.h.data();
   epsinv_.resize(n);
-  rsoft2_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    eps_[i] = eps_of(p, i);
-    epsinv_[i] = 1.0 / eps_[i];
-    rsoft2_[i] = (zeta_ * eps_[i]) * (zeta_ * eps_[i]);
-  }
-  compute_moments(p, tree);
+  for (std::size_t i = 0; i < n; ++i) epsinv_[i] = 1.0 / eps[i];
+  compute_moments(p, tree, eps);
 
   const int nnodes = static_cast<int>(nodes.size());
   // Target groups (contiguous particle ranges sharing one walk), in tree order.
@@ -602,9 +600,8 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
   const double* mom_d = moments_.data();
   const double* pos = reinterpret_cast<const double*>(p.pos.data());
   const double* mass = p.mass.data();
-  const double* eps = eps_.data();
   const SimdOps ops = simd_ops();
-  const SoftContext sc{pos, mass, eps, epsinv_.data(), rsoft2_.data(), zeta_, &kernel_,
+  const SoftContext sc{pos, mass, eps, epsinv_.data(), zeta_, &kernel_,
                        &soft_kernel_};
   long long n_node = 0, n_part = 0;
 
@@ -639,7 +636,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
             gmin[k] = std::min(gmin[k], p.pos[i][k]);
             gmax[k] = std::max(gmax[k], p.pos[i][k]);
           }
-          grs = std::max(grs, zeta_ * eps_[i]);
+          grs = std::max(grs, zeta_ * eps[i]);
         }
         if (targets.empty()) continue;
       }

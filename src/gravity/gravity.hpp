@@ -132,7 +132,7 @@ class Gravity {
   void set_node_size(NodeSize n) { node_size_ = n; }
 
  private:
-  void compute_moments(const Particles& p, const Octree& tree);
+  void compute_moments(const Particles& p, const Octree& tree, const double* eps);
   void make_groups(const Octree& tree);
   double eps_of(const Particles& p, std::size_t i) const { return s_.softening > 0 ? s_.softening : p.h[i]; }
 
@@ -143,9 +143,8 @@ class Gravity {
   int mom_stride_;                // doubles per node in moments_ (gravity.cpp: layout)
   std::vector<double> moments_;   // per tree node: com, mass, quadrupole (and octupole)
   std::vector<gravity_detail::WalkNode> walk_;
-  std::vector<double> eps_;     // per particle softening length (the kernel's h)
-  std::vector<double> epsinv_;  // 1 / eps_
-  std::vector<double> rsoft2_;  // (zeta eps_)^2
+  std::vector<double> eps_;     // fixed softening: per particle softening length (else p.h is)
+  std::vector<double> epsinv_;  // 1 / softening length, per particle
   gravity_detail::SoftKernel soft_kernel_;
   std::vector<gravity_detail::Group> groups_;  // target groups of the current call
 

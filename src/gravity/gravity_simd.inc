@@ -130,7 +130,8 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
   const unsigned all = (1u << (sizeof(V) / sizeof(double))) - 1;
   const double* __restrict pos = c.pos;
   const double* __restrict mass = c.mass;
-  const double* __restrict rsoft2 = c.rsoft2;
+  const double* __restrict eps = c.eps;
+  const double zeta = c.zeta;
   V ax = zero, ay = zero, az = zero, pot = zero;
   for (int r = 0; r < nr; ++r) {
     const int end = ranges[2 * r + 1];
@@ -139,7 +140,8 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
       const V dy = vset<V>(pos[3 * j + 1]) - y0;
       const V dz = vset<V>(pos[3 * j + 2]) - z0;
       const V r2 = dx * dx + dy * dy + dz * dz;
-      const V rsj2 = vset<V>(rsoft2[j]);
+      const double rsj = zeta * eps[j];
+      const V rsj2 = vset<V>(rsj * rsj);  // (zeta eps_j)^2, as the walk's radii
       const V rs2 = rs0sq > rsj2 ? rs0sq : rsj2;  // = max(rs0, zeta eps_j)^2
       const auto far = (r2 >= rs2) & (r2 > zero);
       unsigned bits = ~mask_bits(far, static_cast<V*>(nullptr)) & all;
