@@ -1,4 +1,12 @@
-// Self-gravity: softened direct summation and a Barnes-Hut quadrupole tree walk.
+// Self-gravity: softened direct summation and a Barnes-Hut tree walk with quadrupole or
+// (the default) octupole nodes.
+//
+// Multipoles (gravity.multipole_order): mass, traceless quadrupole and, at order 3, the
+// traceless octupole about each node's centre of mass; the field of 1/|r - s| expanded to
+// that order (gravity_simd.inc: multipole_block, octupole_block).  The octupole cuts the
+// error of the same interaction lists 2.5-6x for ~35% more time per call; with the relative
+// criterion it is what lets the lists shrink without any error growing (README,
+// Performance: "Octupole nodes and the relative criterion").
 //
 // Target groups.  The tree is walked once per target group: a contiguous particle range
 // of at most kGroup = 64 particles -- a node, or consecutive small sibling nodes merged
@@ -15,8 +23,9 @@
 //     diameter of a COM-centred sphere that holds all of N), N is accepted when
 //       geometric:  l / d < theta
 //       relative:   G M l^2 / d^4 <= error_tolerance * min_{i in B} |a_i,old|
-//                   (GADGET-2 style, |a_old| = the previous call's |acc_grav|; a group
-//                   with some |a_old| = 0, e.g. on the first call, uses the geometric test).
+//                   (the default; GADGET-2 style, |a_old| = the previous call's |acc_grav|;
+//                   a group with some |a_old| = 0, e.g. on the first call, uses the
+//                   geometric test).
 //     COM-corner size or cell side 2*half?  Measured at equal interactions per particle
 //     (theta swept 0.3-1.0 for both): on uniform and Evrard spheres the COM-corner size
 //     gives lower p99 and max errors at both ends of the range (uniform N = 3e4, ~1500
