@@ -3,7 +3,7 @@
 //
 // Multipoles (gravity.multipole_order): mass, traceless quadrupole and, at order 3, the
 // traceless octupole about each node's centre of mass; the field of 1/|r - s| expanded to
-// that order (gravity_simd.inc: multipole_block, octupole_block).  The octupole cuts the
+// that order (gravity_simd.inc: multipole_block).  The octupole cuts the
 // error of the same interaction lists 2.5-6x for ~35% more time per call; with the relative
 // criterion it is what lets the lists shrink without any error growing (README,
 // Performance: "Octupole nodes and the relative criterion").
