@@ -171,7 +171,9 @@ TEST_F(CLI, HelpVersionAndZeroLengthRun) {
 
 TEST_F(CLI, SignalWritesCheckpointAndExits128PlusN) {
   // A run long enough to be interrupted: SIGINT after 2 s must leave a restart file and exit 130.
-  const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\nparticles = 20000\npressure = 1.0\n\n"
+  // (4000 particles: the set-up must be long over by then, also on a loaded machine -- a
+  // signal during the set-up leaves nothing to save; with 20000 that happened once.)
+  const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\nparticles = 4000\npressure = 1.0\n\n"
                                         "[time]\nend = 100.0\n\n[output]\nsnapshot_interval = 0.0\ndir = \"" +
                                             dir_ + "/sig\"\n");
   const Result r = run_with_prefix("timeout --preserve-status -s INT 2 ", "run " + f);
