@@ -323,6 +323,11 @@ inline int sym2(int a, int b) {
   static constexpr int k[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
   return k[a][b];
 }
+// T_a delta_bc + T_b delta_ac + T_c delta_ab: five times what separates a raw symmetric
+// 3-tensor with trace vector T from its traceless part.
+inline double trace_part(const double t[3], int a, int b, int c) {
+  return (b == c ? t[a] : 0.0) + (a == c ? t[b] : 0.0) + (a == b ? t[c] : 0.0);
+}
 }  // namespace
 
 void Gravity::compute_moments(const Particles& p, const Octree& tree, const double* eps) {
@@ -427,7 +432,7 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree, const doub
           const double* tc = sh.t;
           for (int k = 0; k < 10; ++k) {
             const int a = kOct[k][0], b = kOct[k][1], e = kOct[k][2];
-            const double raw = C[kOct3 + k] + 0.2 * ((b == e ? tc[a] : 0.0) + (a == e ? tc[b] : 0.0) + (a == b ? tc[e] : 0.0));
+            const double raw = C[kOct3 + k] + 0.2 * trace_part(tc, a, b, e);
             o[k] += raw + sc[sym2(a, b)] * D[e] + sc[sym2(a, e)] * D[b] + sc[sym2(b, e)] * D[a] + mc * D[a] * D[b] * D[e];
           }
           s2 += s2c + mc * (D[0] * D[0] + D[1] * D[1] + D[2] * D[2]);
@@ -438,7 +443,7 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree, const doub
       const double t[3] = {o[0] + o[3] + o[5], o[1] + o[6] + o[8], o[2] + o[7] + o[9]};
       for (int k = 0; k < 10; ++k) {
         const int a = kOct[k][0], b = kOct[k][1], e = kOct[k][2];
-        M[kOct3 + k] = o[k] - 0.2 * ((b == e ? t[a] : 0.0) + (a == e ? t[b] : 0.0) + (a == b ? t[e] : 0.0));
+        M[kOct3 + k] = o[k] - 0.2 * trace_part(t, a, b, e);
       }
       push(Shift{{t[0], t[1], t[2]}, s2});
     }
