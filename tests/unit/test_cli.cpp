@@ -41,11 +41,9 @@ class CLI : public ::testing::Test {
     return path;
   }
 
-  Result run(const std::string& args) { return run_with_prefix("", args); }
-
-  Result run_with_prefix(const std::string& prefix, const std::string& args) {
+  Result run(const std::string& args) {
     const std::string errfile = dir_ + "/stderr.txt";
-    const std::string cmd = prefix + emden_bin() + " " + args + " >/dev/null 2>" + errfile;
+    const std::string cmd = emden_bin() + " " + args + " >/dev/null 2>" + errfile;
     const int raw = std::system(cmd.c_str());
     Result r;
     r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
@@ -170,19 +168,28 @@ TEST_F(CLI, HelpVersionAndZeroLengthRun) {
 }
 
 TEST_F(CLI, SignalWritesCheckpointAndExits128PlusN) {
-  // A run long enough to be interrupted: SIGINT after 2 s must leave a restart file and exit 130.
-  // (4000 particles: the set-up must be long over by then, also on a loaded machine -- a
-  // signal during the set-up leaves nothing to save; with 20000 that happened once.)
+  // SIGINT during the run loop must leave a restart file and exit 130.  The signal is sent
+  // once the run has written its first energy row (the loop has started and signals are
+  // deferred to the end of a step), not after a fixed delay: on a loaded machine a timed
+  // signal arrived during the set-up, where there is nothing to save (CI failed so once).
+  const std::string out = dir_ + "/sig";
   const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\nparticles = 4000\npressure = 1.0\n\n"
                                         "[time]\nend = 100.0\n\n[output]\nsnapshot_interval = 0.0\ndir = \"" +
-                                            dir_ + "/sig\"\n");
-  const Result r = run_with_prefix("timeout --preserve-status -s INT 2 ", "run " + f);
-  EXPECT_EQ(r.status, 130) << r.err;
+                                            out + "\"\n");
+  const std::string script = emden_bin() + " run " + f + " >/dev/null 2>" + dir_ + "/stderr.txt & pid=$!; i=0; " +
+                             "while [ ! -s " + out + "/energy.txt ] && [ $i -lt 1200 ]; do sleep 0.1; i=$((i+1)); done; " +
+                             "sleep 0.5; kill -INT $pid; wait $pid";
+  const int raw = std::system(script.c_str());
+  const int status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  std::ifstream in(dir_ + "/stderr.txt");
+  std::stringstream err;
+  err << in.rdbuf();
+  EXPECT_EQ(status, 130) << err.str();
   bool restart = false;
-  for (const auto& e : fs::directory_iterator(dir_ + "/sig"))
+  for (const auto& e : fs::directory_iterator(out))
     restart = restart || e.path().filename().string().rfind("restart_", 0) == 0;
-  EXPECT_TRUE(restart);
-  EXPECT_TRUE(fs::exists(dir_ + "/sig/summary.json"));
+  EXPECT_TRUE(restart) << err.str();
+  EXPECT_TRUE(fs::exists(out + "/summary.json")) << err.str();
 }
 
 TEST_F(CLI, TimeStepCollapseExits1WithMessage) {
