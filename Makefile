@@ -17,9 +17,14 @@ VERSION  := 0.1.0
 
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
+# The MPI build writes its files collectively with parallel HDF5: the openmpi flavour, named.
+MPI_PKGS       := $(subst hdf5-serial,hdf5-openmpi,$(PKGS))
+MPI_PKG_CFLAGS := $(shell pkg-config --cflags $(MPI_PKGS) 2>/dev/null)
+MPI_PKG_LIBS   := $(shell pkg-config --libs $(MPI_PKGS) 2>/dev/null)
 
 WARN     := -Wall -Wextra
-BASEFLAGS = -std=c++17 $(WARN) -fopenmp -Isrc -I. -Ibuild $(PKG_CFLAGS) -DEMDEN_VERSION='"$(VERSION)"'
+COREFLAGS = -std=c++17 $(WARN) -fopenmp -Isrc -I. -Ibuild -DEMDEN_VERSION='"$(VERSION)"'
+BASEFLAGS = $(COREFLAGS) $(PKG_CFLAGS)
 # No -ffast-math: results must be bitwise reproducible and IEEE-exact for restarts.
 OPTFLAGS ?= -O3 -g
 SANFLAGS := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
@@ -32,7 +37,8 @@ REL := build/release
 SAN := build/sanitize
 MPIB := build/mpi
 # `make MPI=1` builds bin/emden with mpicxx (EMDEN_MPI; objects in build/mpi); plain `make`
-# the OpenMP-only binary.  Both use the serial HDF5 named above: rank 0 writes every file.
+# the OpenMP-only binary (serial HDF5); the MPI build links parallel HDF5 (hdf5-openmpi) and
+# its ranks write each snapshot and restart file together (MPI-IO, collective).
 MPICXX ?= mpicxx
 MPI ?= 0
 HAVE_MPICXX := $(shell command -v $(MPICXX) >/dev/null 2>&1 && echo 1)
@@ -56,10 +62,10 @@ $(SAN)/%.o: %.cpp
 
 $(MPIB)/%.o: %.cpp
 	@mkdir -p $(dir $@)
-	$(MPICXX) $(BASEFLAGS) -DEMDEN_MPI -DOMPI_SKIP_MPICXX -DEMDEN_BUILD_FLAGS='"$(OPTFLAGS) MPI"' $(OPTFLAGS) -MMD -MP -c $< -o $@
+	$(MPICXX) $(COREFLAGS) $(MPI_PKG_CFLAGS) -DEMDEN_MPI -DOMPI_SKIP_MPICXX -DEMDEN_BUILD_FLAGS='"$(OPTFLAGS) MPI"' $(OPTFLAGS) -MMD -MP -c $< -o $@
 
 $(MPIB)/emden: $(MPI_LIB_OBJ) $(MPIB)/src/main.o
-	$(MPICXX) -fopenmp $(OPTFLAGS) $^ -o $@ $(PKG_LIBS)
+	$(MPICXX) -fopenmp $(OPTFLAGS) $^ -o $@ $(MPI_PKG_LIBS)
 
 # bin/emden is relinked whenever MPI= changes (build/flavour records the last one).
 build/flavour: FORCE

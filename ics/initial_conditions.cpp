@@ -221,7 +221,8 @@ InitialConditions make_initial_conditions(const Params& params) {
   if (gen == "file") {
     const std::string& path = params.get_string("ic.file");
     if (path.empty()) params.fail("ic.file", "ic.generator = \"file\" needs a file name");
-    ic = read_initial_conditions(path, run_units_from_params(params));  // into code units
+    // into code units; read in parallel by the ranks of an MPI run
+    ic = read_initial_conditions(path, run_units_from_params(params), Comm::world());
     ic.particles.resize(ic.particles.pos.size());
     check_file_particles(path, ic, params);
   } else if (gen == "sod") {

@@ -188,7 +188,8 @@ int run_main(int argc, char** argv) {
         // shifted into a box for SWIFT, and no XDMF file is written beside it.
         emden::SnapshotMeta meta = sim.snapshot_meta();
         meta.initial_conditions = true;
-        emden::on_root(emden::Comm::world(), [&] { emden::write_snapshot(cli.output, sim.particles(), meta); });
+        emden::write_snapshot(cli.output, sim.particles(), meta,
+                              emden::file_writers(emden::Comm::world(), sim.particles().size()));
       } catch (const emden::InputError&) {
         throw;
       } catch (const std::exception& e) {

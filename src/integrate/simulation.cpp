@@ -377,13 +377,14 @@ SnapshotMeta Simulation::snapshot_meta() const {
 }
 
 void Simulation::write_snapshot_file(const std::string& path) const {
-  write_snapshot(path, p_, snapshot_meta());
+  // Every rank: the MPI build's ranks write the file together (io/file_writers.hpp).
+  write_snapshot(path, p_, snapshot_meta(), file_writers(domain_.comm(), p_.size()));
 }
 
 void Simulation::write_snapshot_numbered() {
   PhaseTimer t(phase_s_, "io");
   hydro_->release_buffers();
-  on_root(domain_.comm(), [&] { write_snapshot_file(numbered(out_dir_, "snapshot", snapshot_index_)); });
+  write_snapshot_file(numbered(out_dir_, "snapshot", snapshot_index_));
   ++snapshot_index_;
 }
 
@@ -416,9 +417,9 @@ void Simulation::write_checkpoint() {
     st.clocks["tree_half"] = tree.root_half();
   }
   const std::string path = numbered(out_dir_, "restart", checkpoint_index_);
+  write_restart(path, p_, snapshot_meta(), st, file_writers(domain_.comm(), p_.size()));
+  // Keep the newest two restart files of this run.
   on_root(domain_.comm(), [&] {
-    write_restart(path, p_, snapshot_meta(), st);
-    // Keep the newest two restart files of this run.
     if (folder_) folder_->prune_restart_files_below(checkpoint_index_ - 1);
   });
   ++checkpoint_index_;
@@ -585,6 +586,7 @@ void Simulation::write_summary_file(double wall_s) const {
         << "  \"threads\": " << omp_get_max_threads() << ",\n"
         << "  \"ranks\": " << domain_.comm().size() << ",\n"
         << "  \"exchange_bytes_received\": " << num(domain_.bytes_received()) << ",\n"
+        << "  \"file_writers\": " << domain_.comm().size() << ",\n"
         << "  \"h_iterations_per_particle\": "
         << num(density_solved_ ? static_cast<double>(h_iterations_) / static_cast<double>(density_solved_) : 0.0) << ",\n"
         << "  \"h_bisections\": " << h_bisections_ << ",\n"

@@ -1,6 +1,14 @@
 #include "io/hdf5_util.hpp"
 
 #include <algorithm>
+#include <utility>
+
+#ifdef EMDEN_MPI
+#include <mpi.h>
+#ifndef H5_HAVE_PARALLEL
+#error "the MPI build needs parallel HDF5 (pkg-config hdf5-openmpi; the Makefile names it)"
+#endif
+#endif
 
 namespace emden::h5 {
 
@@ -105,9 +113,32 @@ bool exit_handler_off() {
 
 void init_library() { (void)exit_handler_off(); }
 
-Id create_file(const std::string& path) {
+bool parallel_io_available() {
+#ifdef H5_HAVE_PARALLEL
+  return true;
+#else
+  return false;
+#endif
+}
+
+std::string first_error(const std::string& err, const Writers& w) { return w.comm.first_message(err); }
+
+Id create_file(const std::string& path, const Writers& w) {
   Id fapl(check_id(H5Pcreate(H5P_FILE_ACCESS), "H5Pcreate"));
   check_err(H5Pset_fclose_degree(fapl, H5F_CLOSE_STRONG), "H5Pset_fclose_degree");
+  if (w.collective()) {
+#ifdef H5_HAVE_PARALLEL
+    check_err(H5Pset_fapl_mpio(fapl, MPI_COMM_WORLD, MPI_INFO_NULL), "H5Pset_fapl_mpio");
+    // Metadata written by all ranks together at the close, not piecemeal by rank 0.
+    check_err(H5Pset_coll_metadata_write(fapl, 1), "H5Pset_coll_metadata_write");
+    const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
+    const std::string err = first_error(f < 0 ? "cannot create HDF5 file: " + take_error_message() : "", w);
+    if (!err.empty()) throw Error(err);  // (H5Fcreate is collective: it fails on every rank or none)
+    return Id(f);
+#else
+    throw Error("collective HDF5 writes need the MPI build (parallel HDF5)");
+#endif
+  }
   // Written straight to disk (the default sec2 driver): no copy of the file in memory.
   // That needs HDF5's exit handler off (init_library); a program whose first HDF5 call
   // came before it (from another static initialiser) assembles its files in memory with the core
@@ -381,6 +412,64 @@ bool dataset_is_numeric(hid_t dset) {
 
 void read_dataset(hid_t dset, hid_t mem_type, void* data) {
   check_err(H5Dread(dset, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "cannot read dataset");
+}
+
+namespace {
+// The file space of dims with rows [begin, begin + count) selected, and the matching
+// memory space.
+std::pair<Id, Id> row_spaces(const std::vector<hsize_t>& dims, hsize_t begin, hsize_t count, const std::string& name) {
+  Id file_space(check_id(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr),
+                         "cannot create dataspace for '" + name + "'"));
+  std::vector<hsize_t> start(dims.size(), 0), cnt(dims);
+  start[0] = begin;
+  cnt[0] = count;
+  if (count > 0)
+    check_err(H5Sselect_hyperslab(file_space, H5S_SELECT_SET, start.data(), nullptr, cnt.data(), nullptr),
+              "cannot select rows of '" + name + "'");
+  else
+    check_err(H5Sselect_none(file_space), "H5Sselect_none");
+  std::vector<hsize_t> mdims(cnt);
+  if (count == 0) mdims[0] = 1;  // a dataspace of size 0 is not allowed: select none of it
+  Id mem_space(check_id(H5Screate_simple(static_cast<int>(mdims.size()), mdims.data(), nullptr),
+                        "cannot create dataspace for '" + name + "'"));
+  if (count == 0) check_err(H5Sselect_none(mem_space), "H5Sselect_none");
+  return {std::move(file_space), std::move(mem_space)};
+}
+}  // namespace
+
+Id write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type, const void* rows,
+              const std::vector<hsize_t>& dims, const Writers& w) {
+  if (!w.collective()) return write_dataset(loc, name, file_type, mem_type, rows, dims);
+#ifdef H5_HAVE_PARALLEL
+  Id space(check_id(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr),
+                    "cannot create dataspace for '" + name + "'"));
+  // Storage allocated at creation (parallel HDF5 requires it for contiguous datasets).
+  Id dcpl(check_id(H5Pcreate(H5P_DATASET_CREATE), "H5Pcreate"));
+  check_err(H5Pset_alloc_time(dcpl, H5D_ALLOC_TIME_EARLY), "H5Pset_alloc_time");
+  check_err(H5Pset_fill_time(dcpl, H5D_FILL_TIME_NEVER), "H5Pset_fill_time");
+  Id dset(check_id(H5Dcreate2(loc, name.c_str(), file_type, space, H5P_DEFAULT, dcpl, H5P_DEFAULT),
+                   "cannot create dataset '" + name + "'"));
+  if (dims[0] > 0) {
+    auto [file_space, mem_space] = row_spaces(dims, w.row_begin, w.row_end - w.row_begin, name);
+    Id dxpl(check_id(H5Pcreate(H5P_DATASET_XFER), "H5Pcreate"));
+    check_err(H5Pset_dxpl_mpio(dxpl, H5FD_MPIO_COLLECTIVE), "H5Pset_dxpl_mpio");
+    const herr_t rc = H5Dwrite(dset, mem_type, mem_space, file_space, dxpl, rows);
+    const std::string mine = rc < 0 ? "cannot write dataset '" + name + "': " + take_error_message() : "";
+    const std::string err = first_error(mine, w);  // the failing rank's reason, on every rank
+    if (!err.empty()) throw Error(err);
+  }
+  return dset;
+#else
+  (void)loc, (void)name, (void)file_type, (void)mem_type, (void)rows, (void)dims;
+  throw Error("collective HDF5 writes need the MPI build (parallel HDF5)");
+#endif
+}
+
+void read_rows(hid_t dset, hid_t mem_type, std::size_t begin, std::size_t end, void* data) {
+  const std::vector<hsize_t> dims = dataset_shape(dset);
+  if (end <= begin) return;
+  auto [file_space, mem_space] = row_spaces(dims, begin, end - begin, "dataset");
+  check_err(H5Dread(dset, mem_type, mem_space, file_space, H5P_DEFAULT, data), "cannot read dataset");
 }
 
 }  // namespace emden::h5

@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "io/file_writers.hpp"
+
 namespace emden::h5 {
 
 // An HDF5 call failed; what() is "<what>: <HDF5's most specific message>".
@@ -55,6 +57,13 @@ class Id {
   operator hid_t() const { return id_; }  // NOLINT: pass straight to H5 calls
   bool valid() const { return id_ >= 0; }
   void reset() noexcept;
+  // Gives the identifier up unclosed (a collective file whose write failed: see
+  // write_atomically in snapshot.cpp).
+  hid_t release() noexcept {
+    const hid_t id = id_;
+    id_ = -1;
+    return id;
+  }
   // Close now and report a failure (H5Fclose flushes: its errors matter).
   void close(const std::string& what);
 
@@ -62,8 +71,20 @@ class Id {
   hid_t id_ = -1;
 };
 
+// ---- who writes a file (io/file_writers.hpp)
+// Collective writers: the outcome of every collective data write and of the close is
+// agreed among the ranks, so that a failure on one rank (ENOSPC at one MPI-IO aggregator)
+// makes all fail together at the same call instead of leaving the others waiting.
+using Writers = FileWriters;
+// True without MPI, or when the library was built with parallel HDF5 (the MPI build).
+bool parallel_io_available();
+// The error of the lowest rank that has one ("" if none has), on every rank; err itself
+// for one writer.
+std::string first_error(const std::string& err, const Writers& w);
+
 // ---- files and groups
-Id create_file(const std::string& path);         // truncates; strong close degree
+// Truncates; strong close degree.  Collective writers: the MPI-IO driver on MPI_COMM_WORLD.
+Id create_file(const std::string& path, const Writers& w = {});
 Id open_file_readonly(const std::string& path);
 Id create_group(hid_t loc, const std::string& name, bool track_order = false);
 Id open_group(hid_t loc, const std::string& name);
@@ -100,6 +121,12 @@ std::vector<AttrInfo> list_attrs(hid_t loc);
 // Creates and writes a contiguous dataset of shape dims; returns it for attributes.
 Id write_dataset(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type,
                  const void* data, const std::vector<hsize_t>& dims);
+// The same for a per-particle dataset (dims[0] rows): `rows` points at this rank's first
+// row, row w.row_begin (row 0 for one writer, which writes all dims[0] rows).
+Id write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type,
+              const void* rows, const std::vector<hsize_t>& dims, const Writers& w);
+// Reads rows [begin, end) of a dataset of shape (N,) or (N, cols) into data.
+void read_rows(hid_t dset, hid_t mem_type, std::size_t begin, std::size_t end, void* data);
 // Shape of a dataset (empty for a scalar) and whether its type is an integer or float.
 std::vector<hsize_t> dataset_shape(hid_t dset);
 bool dataset_is_numeric(hid_t dset);

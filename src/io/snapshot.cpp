@@ -4,6 +4,7 @@
 
 #include <fcntl.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <cctype>
@@ -208,15 +209,21 @@ void write_field_attrs(hid_t dset, const FieldInfo& f, const RunUnits& u) {
   h5::write_attr_double(dset, "h-scale-exponent", 0.0);
 }
 
+// This writer's first row of a per-particle array that every rank holds whole.
+template <class T>
+const T* first_row(const std::vector<T>& a, const h5::Writers& w) {
+  return a.data() + (w.collective() ? w.row_begin : 0);
+}
+
 void write_scalar_field(hid_t g, const char* name, const std::vector<double>& a,
-                        const FieldInfo& f, const RunUnits& u) {
-  h5::Id d = h5::write_dataset(g, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, a.data(), {a.size()});
+                        const FieldInfo& f, const RunUnits& u, const h5::Writers& w) {
+  h5::Id d = h5::write_rows(g, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, first_row(a, w), {a.size()}, w);
   write_field_attrs(d, f, u);
 }
 
 void write_vec_field(hid_t g, const char* name, const std::vector<Vec3>& a, const FieldInfo& f,
-                     const RunUnits& u) {
-  h5::Id d = h5::write_dataset(g, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, a.data(), {a.size(), 3});
+                     const RunUnits& u, const h5::Writers& w) {
+  h5::Id d = h5::write_rows(g, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, first_row(a, w), {a.size(), 3}, w);
   write_field_attrs(d, f, u);
 }
 
@@ -302,7 +309,7 @@ OpenBoxShift open_box_shift(const Particles& p, const SnapshotMeta& meta) {
 }
 
 // extras: the keys for other readers in Parameters (snapshots and IC files, not restarts).
-void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool extras = false) {
+void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool extras, const h5::Writers& w) {
   const std::size_t n = p.size();
   const RunUnits& u = meta.units;
   const OpenBoxShift shift = open_box_shift(p, meta);
@@ -393,44 +400,34 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool
     if (shift.active) {
       std::vector<Vec3> pos(p.pos);
       for (Vec3& x : pos) x = x + shift.shift;
-      write_vec_field(g, "Coordinates", pos, kCoordinates, u);
+      write_vec_field(g, "Coordinates", pos, kCoordinates, u, w);
     } else {
-      write_vec_field(g, "Coordinates", p.pos, kCoordinates, u);
+      write_vec_field(g, "Coordinates", p.pos, kCoordinates, u, w);
     }
-    write_vec_field(g, "Velocities", p.vel, kVelocities, u);
-    write_scalar_field(g, "Masses", p.mass, kMasses, u);
+    write_vec_field(g, "Velocities", p.vel, kVelocities, u, w);
+    write_scalar_field(g, "Masses", p.mass, kMasses, u, w);
     {
-      h5::Id d = h5::write_dataset(g, "ParticleIDs", H5T_STD_U64LE, H5T_NATIVE_UINT64, p.id.data(), {n});
+      h5::Id d = h5::write_rows(g, "ParticleIDs", H5T_STD_U64LE, H5T_NATIVE_UINT64, first_row(p.id, w), {n}, w);
       write_field_attrs(d, kIDs, u);
     }
-    write_scalar_field(g, "InternalEnergy", p.u, kInternalEnergy, u);
-    write_scalar_field(g, "Density", p.rho, kDensity, u);
+    write_scalar_field(g, "InternalEnergy", p.u, kInternalEnergy, u, w);
+    write_scalar_field(g, "Density", p.rho, kDensity, u, w);
     std::vector<double> hsml(n);
     for (std::size_t i = 0; i < n; ++i) hsml[i] = meta.kernel_support * p.h[i];
-    write_scalar_field(g, "SmoothingLength", hsml, kSmoothingLength, u);
-    write_scalar_field(g, "Pressure", p.pressure, kPressure, u);
-    write_vec_field(g, "Acceleration", p.acc, kAcceleration, u);
-    write_scalar_field(g, "ViscosityAlpha", p.alpha, kViscosityAlpha, u);
+    write_scalar_field(g, "SmoothingLength", hsml, kSmoothingLength, u, w);
+    write_scalar_field(g, "Pressure", p.pressure, kPressure, u, w);
+    write_vec_field(g, "Acceleration", p.acc, kAcceleration, u, w);
+    write_scalar_field(g, "ViscosityAlpha", p.alpha, kViscosityAlpha, u, w);
     if (meta.gravity) {
-      write_scalar_field(g, "Potential", p.potential, kPotential, u);
-      write_vec_field(g, "GravityAcceleration", p.acc_grav, kGravityAcceleration, u);
+      write_scalar_field(g, "Potential", p.potential, kPotential, u, w);
+      write_vec_field(g, "GravityAcceleration", p.acc_grav, kGravityAcceleration, u, w);
     }
   }
 }
 
-// Write through "<path>.tmp", flush to disk, rename over path.
-void write_atomically(const std::string& path, const char* what,
-                      const std::function<void(hid_t)>& body) {
-  h5::quiet();
-  const std::string tmp = path + ".tmp";
-  try {
-    h5::Id file = h5::create_file(tmp);
-    body(file);
-    file.close("cannot close (flush) the file");
-  } catch (const std::exception& e) {
-    ::unlink(tmp.c_str());  // unlink, not remove: never delete a directory of that name
-    throw std::runtime_error(path + ": cannot write " + what + ": " + e.what());
-  }
+// fsync tmp, rename it over path and make the rename durable; "" or the reason it failed
+// (tmp is then unlinked).
+std::string sync_and_rename(const std::string& tmp, const std::string& path) {
   const int fd = ::open(tmp.c_str(), O_RDONLY);
   if (fd >= 0) {
     const int rc = ::fsync(fd);
@@ -438,15 +435,13 @@ void write_atomically(const std::string& path, const char* what,
     ::close(fd);
     if (rc != 0) {
       ::unlink(tmp.c_str());
-      throw std::runtime_error(path + ": cannot write " + what + ": fsync " + tmp + ": " +
-                               std::strerror(err));
+      return "fsync " + tmp + ": " + std::strerror(err);
     }
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     const int err = errno;
     ::unlink(tmp.c_str());
-    throw std::runtime_error(path + ": cannot write " + what + ": rename " + tmp + ": " +
-                             std::strerror(err));
+    return "rename " + tmp + ": " + std::strerror(err);
   }
   // Make the rename itself durable (best effort).
   const std::size_t slash = path.find_last_of('/');
@@ -456,6 +451,64 @@ void write_atomically(const std::string& path, const char* what,
     (void)::fsync(dfd);
     ::close(dfd);
   }
+  return "";
+}
+
+// "" if the file system holding `file` has room for data_bytes of datasets plus the file's
+// metadata (at most 256 KiB and 2%: about 35 kB for 2000 particles), else why not.
+std::string check_free_space(const std::string& file, double data_bytes) {
+  const std::size_t slash = file.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : file.substr(0, slash));
+  struct statvfs fs;
+  if (::statvfs(dir.c_str(), &fs) != 0) return "";  // unknown: let the write find out
+  const double free_b = static_cast<double>(fs.f_bavail) * static_cast<double>(fs.f_frsize);
+  const double need = 1.02 * data_bytes + 262144.0;
+  if (free_b >= need) return "";
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "No space left on device (about %.3g MB needed, %.3g MB free)", need / 1e6, free_b / 1e6);
+  return buf;
+}
+
+// Write through "<path>.tmp", flush to disk, rename over path.  Collective writers: all
+// ranks write the temporary file together, agree on the outcome, and rank 0 alone flushes
+// and renames it; every rank returns, or throws the same message, when that is done.
+void write_atomically(const std::string& path, const char* what, const std::function<void(hid_t)>& body,
+                      const h5::Writers& w, double data_bytes) {
+  h5::quiet();
+  const std::string tmp = path + ".tmp";
+  std::string err;
+  if (w.collective()) {
+    // A collective file whose data went in but whose closing metadata flush fails on one
+    // rank (a disk filled up just then) leaves the ranks in mismatched barriers inside HDF5,
+    // which no agreement outside it can undo: refuse a write that would not fit, before
+    // anything is written (on every rank alike).  Another process filling the disk during
+    // the write remains a risk (README, "Running on several processes").
+    if (w.root()) err = check_free_space(tmp, data_bytes);
+    err = h5::first_error(err, w);
+    if (!err.empty()) throw std::runtime_error(path + ": cannot write " + what + ": " + err);
+  }
+  try {
+    h5::Id file = h5::create_file(tmp, w);
+    try {
+      body(file);
+    } catch (...) {
+      // A collective file whose write failed (agreed by every rank) is left open: parallel
+      // HDF5 1.10 cannot close it (its metadata flush fails on one rank and leaves the
+      // others in a barrier).  main then stops every rank with MPI_Abort (exit 1), after
+      // rank 0 has removed the temporary file below.
+      if (w.collective()) (void)file.release();
+      throw;
+    }
+    file.close("cannot close (flush) the file");
+  } catch (const std::exception& e) {
+    err = e.what();
+  }
+  err = h5::first_error(err, w);
+  if (err.empty() && w.root()) err = sync_and_rename(tmp, path);
+  else if (!err.empty() && w.root()) ::unlink(tmp.c_str());  // unlink, not remove: never a directory
+  // (also the barrier that keeps the other ranks from aborting before rank 0 has unlinked)
+  err = h5::first_error(err, w);
+  if (!err.empty()) throw std::runtime_error(path + ": cannot write " + what + ": " + err);
 }
 
 // ------------------------------------------------------------------ reading helpers
@@ -492,8 +545,13 @@ constexpr std::size_t kAnyN = static_cast<std::size_t>(-1);
 
 // Reads dataset `name` of group g converted to mem_type into resize(n), requiring shape
 // (n,) for cols = 1 or (n, 3) for cols = 3; n == kAnyN on entry: take n from the dataset.
+// rows: read only rows [rows.first, rows.second) of the n (a rank's slice); the default all.
+using Rows = std::pair<std::size_t, std::size_t>;
+const Rows kAllRows{0, static_cast<std::size_t>(-1)};
+
 void read_array(hid_t g, const std::string& group, const std::string& name, std::size_t& n,
-                int cols, hid_t mem_type, const std::function<void*(std::size_t)>& resize) {
+                int cols, hid_t mem_type, const std::function<void*(std::size_t)>& resize,
+                const Rows& rows = kAllRows) {
   h5::Id d(h5::check_id(H5Dopen2(g, name.c_str(), H5P_DEFAULT),
                         "cannot open dataset " + group + "/" + name));
   if (!h5::dataset_is_numeric(d)) throw h5::Error(group + "/" + name + " is not numeric");
@@ -510,22 +568,31 @@ void read_array(hid_t g, const std::string& group, const std::string& name, std:
   if (dims[0] != n)
     throw h5::Error(group + "/" + name + " has " + std::to_string(dims[0]) + " rows, expected " +
                     std::to_string(n));
-  void* buf = resize(n);
-  if (n > 0) h5::check_err(H5Dread(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf),
-                           "cannot read " + group + "/" + name);
+  if (rows == kAllRows) {
+    void* buf = resize(n);
+    if (n > 0) h5::check_err(H5Dread(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf),
+                             "cannot read " + group + "/" + name);
+    return;
+  }
+  void* buf = resize(rows.second - rows.first);
+  try {
+    h5::read_rows(d, mem_type, rows.first, rows.second, buf);
+  } catch (const h5::Error& e) {
+    throw h5::Error("cannot read " + group + "/" + name + ": " + e.what());
+  }
 }
 
 void read_vec(hid_t g, const std::string& group, const std::string& name, std::size_t& n,
-              std::vector<Vec3>& out) {
+              std::vector<Vec3>& out, const Rows& rows = kAllRows) {
   read_array(g, group, name, n, 3, H5T_NATIVE_DOUBLE,
-               [&](std::size_t m) -> void* { out.assign(m, Vec3{}); return out.data(); });
+             [&](std::size_t m) -> void* { out.assign(m, Vec3{}); return out.data(); }, rows);
 }
 
 template <class T>
 void read_col(hid_t g, const std::string& group, const std::string& name, std::size_t& n,
-              hid_t mem_type, std::vector<T>& out) {
+              hid_t mem_type, std::vector<T>& out, const Rows& rows = kAllRows) {
   read_array(g, group, name, n, 1, mem_type,
-               [&](std::size_t m) -> void* { out.assign(m, T{}); return out.data(); });
+             [&](std::size_t m) -> void* { out.assign(m, T{}); return out.data(); }, rows);
 }
 
 void read_box(hid_t hdr, Box& box) {
@@ -641,7 +708,7 @@ void verify_checksum(hid_t g, const char* name, const std::vector<T>& v) {
     throw h5::Error(std::string("checksum mismatch in Restart/") + name + ": the file is corrupted");
 }
 
-void write_restart_group(hid_t file, const Particles& p, const RestartState& st) {
+void write_restart_group(hid_t file, const Particles& p, const RestartState& st, const h5::Writers& w) {
   const std::size_t n = p.size();
   p.for_each_field([&](const char* name, const auto& a) { require_size(a.size(), n, name); });
   for (const auto& [k, v] : st.clocks) {
@@ -668,7 +735,7 @@ void write_restart_group(hid_t file, const Particles& p, const RestartState& st)
   p.for_each_field([&](const char* name, const auto& a) {
     using T = typename std::decay_t<decltype(a)>::value_type;
     const std::vector<hsize_t> dims = std::is_same_v<T, Vec3> ? std::vector<hsize_t>{n, 3} : std::vector<hsize_t>{n};
-    h5::Id d = h5::write_dataset(g, name, RestartType<T>::file(), RestartType<T>::mem(), a.data(), dims);
+    h5::Id d = h5::write_rows(g, name, RestartType<T>::file(), RestartType<T>::mem(), first_row(a, w), dims, w);
     h5::write_attr_string(d, "Checksum", checksum_text(a));
   });
 }
@@ -688,24 +755,37 @@ std::string attr_literal(hid_t g, const h5::AttrInfo& a, bool& ok) {
   }
 }
 
+// Bytes of the per-particle datasets of write_layout: Coordinates, Velocities, Masses,
+// ParticleIDs, InternalEnergy, Density, SmoothingLength, Pressure, Acceleration,
+// ViscosityAlpha (16 doubles), and Potential, GravityAcceleration (4) with gravity.
+double snapshot_data_bytes(const Particles& p, const SnapshotMeta& meta) {
+  return static_cast<double>(p.size()) * 8.0 * (meta.gravity ? 20 : 16);
+}
+
 }  // namespace
 
 // ==================================================================== public API
 
-void write_snapshot(const std::string& path, const Particles& p, const SnapshotMeta& meta) {
+void write_snapshot(const std::string& path, const Particles& p, const SnapshotMeta& meta, const FileWriters& w) {
   try {
     check_meta(p, meta);
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": cannot write snapshot: " + e.what());
   }
-  write_atomically(path, "snapshot", [&](hid_t f) { write_layout(f, p, meta, /*extras=*/true); });
+  write_atomically(path, "snapshot", [&](hid_t f) { write_layout(f, p, meta, /*extras=*/true, w); }, w,
+                   snapshot_data_bytes(p, meta));
   if (!meta.initial_conditions && is_run_snapshot_name(path)) {
-    try {
-      write_snapshot_xdmf(path, p.size(), meta.time, meta.gravity);
-      write_xdmf_series(path);
-    } catch (const std::exception& e) {
-      throw std::runtime_error(path + ": cannot write its XDMF file: " + e.what());
+    std::string err;
+    if (w.root()) {
+      try {
+        write_snapshot_xdmf(path, p.size(), meta.time, meta.gravity);
+        write_xdmf_series(path);
+      } catch (const std::exception& e) {
+        err = e.what();
+      }
     }
+    err = h5::first_error(err, w);
+    if (!err.empty()) throw std::runtime_error(path + ": cannot write its XDMF file: " + err);
   }
 }
 
@@ -784,19 +864,31 @@ void refuse_cosmological(hid_t file) {
 
 bool same_unit(double a, double b) { return std::fabs(a - b) <= 1e-12 * std::max(std::fabs(a), std::fabs(b)); }
 
-InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units);
+InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units, const Comm& comm);
 
 }  // namespace
 
-InitialConditions read_initial_conditions(const std::string& path) { return read_ic_impl(path, nullptr); }
+InitialConditions read_initial_conditions(const std::string& path) { return read_ic_impl(path, nullptr, Comm()); }
 
 InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units) {
-  return read_ic_impl(path, &run_units);
+  return read_ic_impl(path, &run_units, Comm());
+}
+
+InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units, const Comm& comm) {
+  return read_ic_impl(path, &run_units, comm);
 }
 
 namespace {
 
-InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units) {
+// Rank r's rows [n r / K, n (r + 1) / K) of the file's n particles (all of them on one).
+Rows slice_of(std::size_t n, int r, int K) {
+  const auto k = static_cast<unsigned long long>(K), q = static_cast<unsigned long long>(r);
+  return {static_cast<std::size_t>(n * q / k), static_cast<std::size_t>(n * (q + 1) / k)};
+}
+
+// Reads this rank's slice of the file (every particle on one rank); n = the file's count.
+InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_units, const Comm& comm,
+                                std::size_t& n_file) {
   h5::Id file = open_input(path);
   InitialConditions ic;
   try {
@@ -812,8 +904,17 @@ InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_unit
 
     Particles& p = ic.particles;
     std::size_t n = kAnyN;
-    read_vec(g, "PartType0", "Coordinates", n, p.pos);
+    {
+      // The count first (from the shape; read_vec checks the shape), then this rank's rows.
+      h5::Id d(h5::check_id(H5Dopen2(g, "Coordinates", H5P_DEFAULT), "cannot open dataset PartType0/Coordinates"));
+      const std::vector<hsize_t> dims = h5::dataset_shape(d);
+      if (!dims.empty()) n = static_cast<std::size_t>(dims[0]);
+    }
+    const Rows rows = comm.size() > 1 && n != kAnyN ? slice_of(n, comm.rank(), comm.size()) : kAllRows;
+    read_vec(g, "PartType0", "Coordinates", n, p.pos, rows);
     if (n == 0) throw h5::Error("PartType0 holds no particles");
+    n_file = n;
+    const std::size_t first = rows == kAllRows ? 0 : rows.first;
     if (has_header && h5::has_attr(hdr, "NumPart_ThisFile")) {
       const std::vector<std::int64_t> np = h5::read_attr_i64s(hdr, "NumPart_ThisFile");
       std::int64_t n0 = np.empty() ? 0 : np[0];
@@ -826,12 +927,12 @@ InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_unit
         throw h5::Error("Header/NumPart_ThisFile[0] = " + std::to_string(n0) +
                         " but PartType0/Coordinates has " + std::to_string(n) + " rows");
     }
-    const std::size_t count = n;
+    const std::size_t count = p.pos.size();  // this rank's rows
     p.resize(count);
-    read_vec(g, "PartType0", "Velocities", n, p.vel);
-    read_col(g, "PartType0", "InternalEnergy", n, H5T_NATIVE_DOUBLE, p.u);
+    read_vec(g, "PartType0", "Velocities", n, p.vel, rows);
+    read_col(g, "PartType0", "InternalEnergy", n, H5T_NATIVE_DOUBLE, p.u, rows);
     if (h5::has_link(g, "Masses")) {
-      read_col(g, "PartType0", "Masses", n, H5T_NATIVE_DOUBLE, p.mass);
+      read_col(g, "PartType0", "Masses", n, H5T_NATIVE_DOUBLE, p.mass, rows);
     } else {
       double m0 = 0;
       if (has_header && h5::has_attr(hdr, "MassTable")) {
@@ -842,14 +943,14 @@ InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_unit
       p.mass.assign(count, m0);
     }
     if (h5::has_link(g, "ParticleIDs")) {
-      read_col(g, "PartType0", "ParticleIDs", n, H5T_NATIVE_UINT64, p.id);
+      read_col(g, "PartType0", "ParticleIDs", n, H5T_NATIVE_UINT64, p.id, rows);
     } else {
-      for (std::size_t i = 0; i < count; ++i) p.id[i] = i + 1;
+      for (std::size_t i = 0; i < count; ++i) p.id[i] = first + i + 1;
     }
     p.h.assign(count, 0.0);
     if (h5::has_link(g, "SmoothingLength")) {
       std::vector<double> hsml;
-      read_col(g, "PartType0", "SmoothingLength", n, H5T_NATIVE_DOUBLE, hsml);
+      read_col(g, "PartType0", "SmoothingLength", n, H5T_NATIVE_DOUBLE, hsml, rows);
       double zeta = 0;
       if (has_header && h5::has_attr(hdr, "KernelSupportRatio"))
         zeta = h5::read_attr_double(hdr, "KernelSupportRatio");
@@ -859,7 +960,7 @@ InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_unit
     // A snapshot carries the viscosity switch's alpha, so a run continued from one keeps
     // it; other files leave it to viscosity.alpha (make_initial_conditions).
     if (h5::has_link(g, "ViscosityAlpha"))
-      read_col(g, "PartType0", "ViscosityAlpha", n, H5T_NATIVE_DOUBLE, p.alpha);
+      read_col(g, "PartType0", "ViscosityAlpha", n, H5T_NATIVE_DOUBLE, p.alpha, rows);
     else
       p.alpha.assign(count, 0.0);
     if (has_header) {
@@ -897,7 +998,8 @@ InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_unit
           ic.box.lo = ic.box.lo * fl;
           ic.box.hi = ic.box.hi * fl;
         }
-        std::fprintf(stderr,
+        if (comm.root())
+          std::fprintf(stderr,
                      "emden: %s: converting from the file's units (%s: length %.6g cm, mass %.6g g, "
                      "time %.6g s) into code units (%.6g cm, %.6g g, %.6g s)\n",
                      path.c_str(), where.c_str(), fu.length_cm, fu.mass_g, fu.time_s,
@@ -910,19 +1012,67 @@ InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_unit
   return ic;
 }
 
+// Every rank's slice of the fields a file provides (pos, vel, u, mass, id, h, alpha), all
+// n of them on every rank in file order, bit for bit; the other fields sized n.
+void gather_slices(Particles& p, std::size_t n, const Comm& comm) {
+  std::vector<long long> rows(static_cast<std::size_t>(comm.size()));
+  for (int r = 0; r < comm.size(); ++r) {
+    const Rows s = slice_of(n, r, comm.size());
+    rows[static_cast<std::size_t>(r)] = static_cast<long long>(s.second - s.first);
+  }
+  auto gather = [&](auto& a, long long words_per_row) {
+    using T = typename std::decay_t<decltype(a)>::value_type;
+    static_assert(sizeof(T) % 8 == 0, "fields of 8-byte words");
+    std::vector<long long> counts(rows);
+    for (long long& c : counts) c *= words_per_row;
+    std::vector<T> all(n);
+    comm.allgatherv_words(a.data(), counts, all.data());
+    a.swap(all);
+  };
+  gather(p.pos, 3);
+  gather(p.vel, 3);
+  gather(p.u, 1);
+  gather(p.mass, 1);
+  gather(p.id, 1);
+  gather(p.h, 1);
+  gather(p.alpha, 1);
+  p.resize(n);
+}
+
+// IC files are read in parallel: each rank its contiguous slice, then every rank gets all
+// of them (every rank holds every particle; the domain sorts them by key).  A failure on
+// any rank (a read error of one slice) stops every rank with that rank's message.
+InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units, const Comm& comm) {
+  InitialConditions ic;
+  std::size_t n = 0;
+  std::string err;
+  try {
+    ic = read_ic_slice(path, run_units, comm, n);
+  } catch (const InputError& e) {
+    if (comm.size() == 1) throw;
+    err = e.what();
+  }
+  err = comm.first_message(err);
+  if (!err.empty()) throw InputError(err);
+  if (comm.size() > 1) gather_slices(ic.particles, n, comm);
+  return ic;
+}
+
 }  // namespace
 
 void write_restart(const std::string& path, const Particles& p, const SnapshotMeta& meta,
-                   const RestartState& st) {
+                   const RestartState& st, const FileWriters& w) {
   try {
     check_meta(p, meta);
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": cannot write restart file: " + e.what());
   }
+  double bytes = snapshot_data_bytes(p, meta);
+  p.for_each_field([&](const char*, const auto& a) { bytes += static_cast<double>(a.size() * sizeof(a[0])); });
   write_atomically(path, "restart file", [&](hid_t f) {
-    write_layout(f, p, meta);
-    write_restart_group(f, p, st);
-  });
+    write_layout(f, p, meta, /*extras=*/false, w);
+    write_restart_group(f, p, st, w);
+  }, w, bytes);
 }
 
 void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st) {

@@ -42,6 +42,8 @@
 //
 // Every file is written to "<path>.tmp", flushed to disk and renamed over <path>, so a
 // crash never leaves a partial file and an existing file is replaced only by a complete one.
+// The MPI build's ranks write snapshots and restart files together (parallel HDF5,
+// collective MPI-IO transfers of each rank's rows): the same layout and data.
 #pragma once
 
 #include <cstdint>
@@ -51,6 +53,7 @@
 #include <vector>
 
 #include "ics/initial_conditions.hpp"
+#include "io/file_writers.hpp"
 #include "sph/particles.hpp"
 #include "util/box.hpp"
 
@@ -80,8 +83,11 @@ RunUnits run_units_from_params(const Params& params);
 
 // Writes a snapshot (or initial-condition file) atomically.  Throws std::runtime_error
 // naming the path on any failure (inconsistent array sizes, HDF5 errors, rename);
-// the temporary file is removed and an existing <path> is left untouched.
-void write_snapshot(const std::string& path, const Particles& p, const SnapshotMeta& meta);
+// the temporary file is removed and an existing <path> is left untouched.  With
+// collective writers (io/file_writers.hpp) every rank calls it with the same particles
+// and meta; all return, or all throw the same message.
+void write_snapshot(const std::string& path, const Particles& p, const SnapshotMeta& meta,
+                    const FileWriters& w = {});
 
 // Reads a GADGET-style HDF5 file (ours or another code's): PartType0 Coordinates (N x 3),
 // Velocities (N x 3), InternalEnergy (N), and Masses (N) or Header/MassTable[0];
@@ -109,6 +115,12 @@ InitialConditions read_initial_conditions(const std::string& path);
 // and for cosmological files (Parameters/ComovingIntegrationOn = 1 or Redshift > 0).
 InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units);
 
+// The same read in parallel by the ranks of comm: each reads a contiguous slice of the
+// rows, then every rank receives every slice (every rank holds every particle), so the
+// result is bitwise what one process reads.  A failure on any rank is thrown on all, with
+// the message of the lowest failing rank.
+InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units, const Comm& comm);
+
 // Everything besides the particles needed to continue a run bitwise identically.
 struct RestartState {
   double time = 0, dt = 0;
@@ -121,7 +133,7 @@ struct RestartState {
 // Writes a restart file atomically (snapshot layout plus /Restart).  Clock and counter
 // names must be distinct, non-empty and not "time", "dt" or "step" (std::runtime_error).
 void write_restart(const std::string& path, const Particles& p, const SnapshotMeta& meta,
-                   const RestartState& st);
+                   const RestartState& st, const FileWriters& w = {});
 
 // Reads a restart file written by write_restart: every Particles array bit-exact, the
 // state, and meta (time, kernel, box, units, gravity, and parameters recovered as TOML

@@ -70,6 +70,25 @@ void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, 
         "MPI_Allgatherv");
 }
 
+void Comm::allgatherv_words(const void* mine, const std::vector<long long>& counts, void* all) const {
+  static_assert(sizeof(std::uint64_t) == 8, "8-byte words");
+  if (size_ == 1) {
+    if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * 8);
+    return;
+  }
+  std::vector<int> cnt(size_), disp(size_);
+  long long off = 0;
+  for (int r = 0; r < size_; ++r) {
+    if (counts[r] > INT_MAX || off > INT_MAX) throw std::runtime_error("allgatherv: message over 2^31 words");
+    cnt[r] = static_cast<int>(counts[r]);
+    disp[r] = static_cast<int>(off);
+    off += counts[r];
+  }
+  bytes_received_ += static_cast<double>(off - counts[rank_]) * 8;
+  check(MPI_Allgatherv(mine, cnt[rank_], MPI_UINT64_T, all, cnt.data(), disp.data(), MPI_UINT64_T, MPI_COMM_WORLD),
+        "MPI_Allgatherv");
+}
+
 void Comm::allreduce_min(int* data, std::size_t n) const {
   if (size_ == 1 || n == 0) return;
   check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_INT, MPI_MIN, MPI_COMM_WORLD), "MPI_Allreduce");
@@ -82,12 +101,21 @@ void Comm::allreduce_max(std::int64_t* data, std::size_t n) const {
   if (size_ == 1 || n == 0) return;
   check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_INT64_T, MPI_MAX, MPI_COMM_WORLD), "MPI_Allreduce");
 }
-void Comm::broadcast(std::string& s) const {
+void Comm::broadcast(std::string& s, int root) const {
   if (size_ == 1) return;
   long long len = static_cast<long long>(s.size());
-  check(MPI_Bcast(&len, 1, MPI_LONG_LONG, 0, MPI_COMM_WORLD), "MPI_Bcast");
+  check(MPI_Bcast(&len, 1, MPI_LONG_LONG, root, MPI_COMM_WORLD), "MPI_Bcast");
   s.resize(static_cast<std::size_t>(len));
-  if (len > 0) check(MPI_Bcast(&s[0], static_cast<int>(len), MPI_CHAR, 0, MPI_COMM_WORLD), "MPI_Bcast");
+  if (len > 0) check(MPI_Bcast(&s[0], static_cast<int>(len), MPI_CHAR, root, MPI_COMM_WORLD), "MPI_Bcast");
+}
+std::string Comm::first_message(const std::string& mine) const {
+  if (size_ == 1) return mine;
+  int who = mine.empty() ? INT_MAX : rank_;
+  check(MPI_Allreduce(MPI_IN_PLACE, &who, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD), "MPI_Allreduce");
+  if (who == INT_MAX) return "";
+  std::string s = mine;
+  broadcast(s, who);
+  return s;
 }
 void Comm::broadcast(int& code) const {
   if (size_ == 1) return;
@@ -107,10 +135,14 @@ Comm Comm::world() { return Comm(); }
 void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const {
   if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * sizeof(double));
 }
+void Comm::allgatherv_words(const void* mine, const std::vector<long long>& counts, void* all) const {
+  if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * 8);
+}
 void Comm::allreduce_min(int*, std::size_t) const {}
 void Comm::allreduce_sum(std::int64_t*, std::size_t) const {}
 void Comm::allreduce_max(std::int64_t*, std::size_t) const {}
-void Comm::broadcast(std::string&) const {}
+void Comm::broadcast(std::string&, int) const {}
+std::string Comm::first_message(const std::string& mine) const { return mine; }
 void Comm::broadcast(int&) const {}
 void Comm::barrier() const {}
 

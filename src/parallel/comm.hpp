@@ -35,6 +35,8 @@ class Comm {
   // all[...] = the concatenation over ranks r = 0..size-1 of each rank's `mine`, of which
   // rank r contributes counts[r] doubles (known to every rank).
   void allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const;
+  // The same for any 8-byte words (doubles, Vec3 components, IDs), moved bit for bit.
+  void allgatherv_words(const void* mine, const std::vector<long long>& counts, void* all) const;
   void allreduce_min(int* data, std::size_t n) const;
   void allreduce_sum(std::int64_t* data, std::size_t n) const;
   void allreduce_max(std::int64_t* data, std::size_t n) const;
@@ -44,10 +46,13 @@ class Comm {
   }
   // Bytes of all-gathered data received by this rank since the start (for the benchmark).
   double bytes_received() const { return bytes_received_; }
-  // Root's value of `s` (and `code`) on every rank.
-  void broadcast(std::string& s) const;
+  // Rank `root`'s value of `s` (rank 0's of `code`) on every rank.
+  void broadcast(std::string& s, int root = 0) const;
   void broadcast(int& code) const;
   void barrier() const;
+  // The message of the lowest rank whose `mine` is not empty, on every rank ("" if every
+  // rank's is): for failures one rank may meet alone, so that all stop together.
+  std::string first_message(const std::string& mine) const;
 
  private:
   int rank_ = 0, size_ = 1;

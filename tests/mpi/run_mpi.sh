@@ -131,6 +131,60 @@ assert med < 1e-4 and p99 < 1e-3
 PY
 }
 
+# Initial-condition files are read in parallel (each rank a slice, then every rank all of
+# them): a file written by the OpenMP binary (emden ic), and the same without ParticleIDs
+# and SmoothingLength (IDs from the row numbers, h guessed), run on 2 and 4 ranks equal the
+# OpenMP runs; the MPI ranks wrote their files together (summary.json's file_writers).
+t_ic_file_parallel_read() {
+  local d=$OUT/icread
+  mkdir -p "$d"
+  serial ic params/evrard.toml --set ic.particles=4000 -o "$d/ic.hdf5" || return 1
+  $PYTHON - "$d/ic.hdf5" "$d/ic_bare.hdf5" <<'PY' || return 1
+import sys
+import h5py
+with h5py.File(sys.argv[1], "r") as f, h5py.File(sys.argv[2], "w") as g:
+    f.copy("Header", g)
+    f.copy("Units", g)
+    p = g.create_group("PartType0")
+    for k in ("Coordinates", "Velocities", "Masses", "InternalEnergy"):
+        p[k] = f["PartType0/" + k][...]
+PY
+  for ic in ic ic_bare; do
+    agree "icread/$ic" params/evrard.toml "--set ic.generator=\"file\" --set ic.file=\"$d/$ic.hdf5\" --set time.max_steps=10" 2 4 \
+      || return 1
+    for k in 2 4; do
+      grep -q "\"file_writers\": $k," "$OUT/icread/$ic/np$k/summary.json" || { echo "np$k: files not written by $k ranks"; return 1; }
+    done
+  done
+}
+
+# A disk that fills up during a collective write: every rank stops with exit 1 and the
+# failing rank's reason, the temporary file is removed and the earlier files are intact
+# (a 700 kB tmpfs: the first snapshot fits, the second does not: refused before it is
+# begun, from the free space).  Needs mount (root).
+t_disk_full() {
+  local m=$OUT/small
+  mkdir -p "$m"
+  if ! mount -t tmpfs -o size=700k tmpfs "$m" 2>/dev/null; then
+    echo "SKIPPED: cannot mount a small tmpfs here (not root?)"
+    return 0
+  fi
+  local log=$OUT/disk_full_run.log rc
+  mpi 2 run params/evrard.toml $Q --set ic.particles=2000 --set time.end=0.1 --set output.dir="$m/run" 2>"$log"
+  rc=$?
+  cp "$m/run/snapshot_0000.hdf5" "$OUT/disk_full_snapshot_0000.hdf5" 2>/dev/null
+  ls "$m/run" >"$OUT/disk_full_listing.txt"
+  umount "$m"
+  [ "$rc" -eq 1 ] || { echo "exit $rc, expected 1"; cat "$log"; return 1; }
+  grep -q "emden: error: .*snapshot_0001.hdf5: cannot write snapshot: No space left on device" "$log" \
+    || { echo "no error line naming the file:"; cat "$log"; return 1; }
+  ! grep -q "\.tmp" "$OUT/disk_full_listing.txt" || { echo "temporary file left:"; cat "$OUT/disk_full_listing.txt"; return 1; }
+  ! grep -q "snapshot_0001.hdf5" "$OUT/disk_full_listing.txt" || { echo "partial snapshot left"; return 1; }
+  $PYTHON -c "import h5py, sys; f = h5py.File(sys.argv[1], 'r'); assert f['PartType0/Coordinates'].shape[0] > 1900" \
+    "$OUT/disk_full_snapshot_0000.hdf5" || { echo "the first snapshot is damaged"; return 1; }
+  echo "identical: exit 1, one error line, no partial file, the earlier snapshot intact"
+}
+
 # Bad input on several ranks: exit 2, one error line, and another run's folder untouched.
 t_bad_input() {
   local log=$OUT/bad.log rc
@@ -194,7 +248,7 @@ if ! command -v mpirun >/dev/null 2>&1; then
   exit 0
 fi
 for t in ${MPI_TESTS:-sod sedov sedov_global evrard evrard_20_steps evrard_direct polytrope_relaxed turbulent_cloud \
-  restart_across_ranks gravity_vs_direct bad_input signal_stop signal_usr1_to_mpirun}; do
+  restart_across_ranks gravity_vs_direct ic_file_parallel_read disk_full bad_input signal_stop signal_usr1_to_mpirun}; do
   check "$t" "t_$t"
 done
 echo
