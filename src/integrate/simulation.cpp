@@ -456,7 +456,7 @@ void Simulation::check_restart_parameters(const std::string& file,
 void Simulation::restart(const std::string& file) {
   SnapshotMeta meta;
   RestartState st;
-  read_restart(file, p_, meta, st);
+  read_restart(file, p_, meta, st, domain_.comm());
   const std::map<std::string, std::string> was(meta.parameters.begin(), meta.parameters.end());
   check_restart_parameters(file, was);
   domain_.set_box(meta.box);

@@ -1012,30 +1012,29 @@ InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_uni
   return ic;
 }
 
-// Every rank's slice of the fields a file provides (pos, vel, u, mass, id, h, alpha), all
-// n of them on every rank in file order, bit for bit; the other fields sized n.
-void gather_slices(Particles& p, std::size_t n, const Comm& comm) {
-  std::vector<long long> rows(static_cast<std::size_t>(comm.size()));
+// Rank r's slice [n r / K, n (r + 1) / K) of an array of n: all n of them, in order, on
+// every rank, bit for bit.
+template <class T>
+void gather_slices(std::vector<T>& a, std::size_t n, const Comm& comm) {
+  std::vector<long long> counts(static_cast<std::size_t>(comm.size()));
   for (int r = 0; r < comm.size(); ++r) {
     const Rows s = slice_of(n, r, comm.size());
-    rows[static_cast<std::size_t>(r)] = static_cast<long long>(s.second - s.first);
+    counts[static_cast<std::size_t>(r)] = static_cast<long long>(s.second - s.first);
   }
-  auto gather = [&](auto& a, long long words_per_row) {
-    using T = typename std::decay_t<decltype(a)>::value_type;
-    static_assert(sizeof(T) % 8 == 0, "fields of 8-byte words");
-    std::vector<long long> counts(rows);
-    for (long long& c : counts) c *= words_per_row;
-    std::vector<T> all(n);
-    comm.allgatherv_words(a.data(), counts, all.data());
-    a.swap(all);
-  };
-  gather(p.pos, 3);
-  gather(p.vel, 3);
-  gather(p.u, 1);
-  gather(p.mass, 1);
-  gather(p.id, 1);
-  gather(p.h, 1);
-  gather(p.alpha, 1);
+  std::vector<T> all(n);
+  comm.allgatherv_bytes(a.data(), counts, sizeof(T), all.data());
+  a.swap(all);
+}
+
+// The fields a file provides (pos, vel, u, mass, id, h, alpha) gathered; the others sized n.
+void gather_ic_slices(Particles& p, std::size_t n, const Comm& comm) {
+  gather_slices(p.pos, n, comm);
+  gather_slices(p.vel, n, comm);
+  gather_slices(p.u, n, comm);
+  gather_slices(p.mass, n, comm);
+  gather_slices(p.id, n, comm);
+  gather_slices(p.h, n, comm);
+  gather_slices(p.alpha, n, comm);
   p.resize(n);
 }
 
@@ -1054,7 +1053,7 @@ InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_unit
   }
   err = comm.first_message(err);
   if (!err.empty()) throw InputError(err);
-  if (comm.size() > 1) gather_slices(ic.particles, n, comm);
+  if (comm.size() > 1) gather_ic_slices(ic.particles, n, comm);
   return ic;
 }
 
@@ -1075,8 +1074,19 @@ void write_restart(const std::string& path, const Particles& p, const SnapshotMe
   }, w, bytes);
 }
 
-void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st) {
-  h5::Id file = open_input(path);
+void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st, const Comm& comm) {
+  // Read in parallel like IC files: each rank its slice of every field, then every rank
+  // all of them; the checksums are verified on the whole arrays, on every rank.
+  std::string err;
+  h5::Id file;
+  try {
+    file = open_input(path);
+  } catch (const InputError& e) {
+    if (comm.size() == 1) throw;
+    err = e.what();
+  }
+  err = comm.first_message(err);
+  if (!err.empty()) throw InputError(err);
   try {
     if (!h5::is_group(file, "Restart")) throw h5::Error("not a restart file (no Restart group)");
     if (!h5::is_group(file, "Header")) throw h5::Error("no Header group");
@@ -1123,12 +1133,30 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
       for (const char* req : {"time", "dt", "step"})
         if (!h5::has_attr(g, req)) throw h5::Error(std::string("missing attribute Restart/") + req);
       std::size_t n = kAnyN;
-      q.for_each_field([&](const char* name, auto& a) {
-        using T = typename std::decay_t<decltype(a)>::value_type;
-        if (!h5::has_link(g, name)) throw h5::Error(std::string("missing dataset Restart/") + name);
-        if constexpr (std::is_same_v<T, Vec3>) read_vec(g, "Restart", name, n, a);
-        else read_col(g, "Restart", name, n, RestartType<T>::mem(), a);
-      });
+      Rows rows = kAllRows;
+      std::string slice_err;
+      try {
+        if (comm.size() > 1 && h5::has_link(g, "pos")) {
+          h5::Id d(h5::check_id(H5Dopen2(g, "pos", H5P_DEFAULT), "cannot open dataset Restart/pos"));
+          const std::vector<hsize_t> dims = h5::dataset_shape(d);
+          if (!dims.empty()) {
+            n = static_cast<std::size_t>(dims[0]);
+            rows = slice_of(n, comm.rank(), comm.size());
+          }
+        }
+        q.for_each_field([&](const char* name, auto& a) {
+          using T = typename std::decay_t<decltype(a)>::value_type;
+          if (!h5::has_link(g, name)) throw h5::Error(std::string("missing dataset Restart/") + name);
+          if constexpr (std::is_same_v<T, Vec3>) read_vec(g, "Restart", name, n, a, rows);
+          else read_col(g, "Restart", name, n, RestartType<T>::mem(), a, rows);
+        });
+      } catch (const h5::Error& e) {
+        if (comm.size() == 1) throw;
+        slice_err = e.what();
+      }
+      slice_err = comm.first_message(slice_err);  // (every rank reads alike up to here)
+      if (!slice_err.empty()) throw h5::Error(slice_err);
+      if (rows != kAllRows) q.for_each_field([&](const char*, auto& a) { gather_slices(a, n, comm); });
       if (!h5::has_attr(g, "StateChecksum")) throw h5::Error("missing attribute Restart/StateChecksum");
       if (h5::read_attr_string(g, "StateChecksum") != state_checksum_text(s))
         throw h5::Error("checksum mismatch in the attributes of Restart (time, step, clocks): the file is corrupted");

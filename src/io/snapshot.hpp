@@ -138,6 +138,9 @@ void write_restart(const std::string& path, const Particles& p, const SnapshotMe
 // Reads a restart file written by write_restart: every Particles array bit-exact, the
 // state, and meta (time, kernel, box, units, gravity, and parameters recovered as TOML
 // literals from /Parameters, in the order written).  Throws InputError naming the file.
-void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st);
+// The ranks of comm read it in parallel (each a slice of every field, then all of them),
+// the same bits on every rank; a failure on any rank is thrown on all.
+void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st,
+                  const Comm& comm = Comm());
 
 }  // namespace emden

@@ -70,23 +70,27 @@ void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, 
         "MPI_Allgatherv");
 }
 
-void Comm::allgatherv_words(const void* mine, const std::vector<long long>& counts, void* all) const {
-  static_assert(sizeof(std::uint64_t) == 8, "8-byte words");
+void Comm::allgatherv_bytes(const void* mine, const std::vector<long long>& counts, std::size_t elem_bytes,
+                            void* all) const {
   if (size_ == 1) {
-    if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * 8);
+    if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * elem_bytes);
     return;
   }
   std::vector<int> cnt(size_), disp(size_);
   long long off = 0;
   for (int r = 0; r < size_; ++r) {
-    if (counts[r] > INT_MAX || off > INT_MAX) throw std::runtime_error("allgatherv: message over 2^31 words");
+    if (counts[r] > INT_MAX || off > INT_MAX) throw std::runtime_error("allgatherv: message over 2^31 elements");
     cnt[r] = static_cast<int>(counts[r]);
     disp[r] = static_cast<int>(off);
     off += counts[r];
   }
-  bytes_received_ += static_cast<double>(off - counts[rank_]) * 8;
-  check(MPI_Allgatherv(mine, cnt[rank_], MPI_UINT64_T, all, cnt.data(), disp.data(), MPI_UINT64_T, MPI_COMM_WORLD),
-        "MPI_Allgatherv");
+  bytes_received_ += static_cast<double>(off - counts[rank_]) * static_cast<double>(elem_bytes);
+  MPI_Datatype elem;
+  check(MPI_Type_contiguous(static_cast<int>(elem_bytes), MPI_BYTE, &elem), "MPI_Type_contiguous");
+  check(MPI_Type_commit(&elem), "MPI_Type_commit");
+  const int rc = MPI_Allgatherv(mine, cnt[rank_], elem, all, cnt.data(), disp.data(), elem, MPI_COMM_WORLD);
+  MPI_Type_free(&elem);
+  check(rc, "MPI_Allgatherv");
 }
 
 void Comm::allreduce_min(int* data, std::size_t n) const {
@@ -135,8 +139,9 @@ Comm Comm::world() { return Comm(); }
 void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const {
   if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * sizeof(double));
 }
-void Comm::allgatherv_words(const void* mine, const std::vector<long long>& counts, void* all) const {
-  if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * 8);
+void Comm::allgatherv_bytes(const void* mine, const std::vector<long long>& counts, std::size_t elem_bytes,
+                            void* all) const {
+  if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * elem_bytes);
 }
 void Comm::allreduce_min(int*, std::size_t) const {}
 void Comm::allreduce_sum(std::int64_t*, std::size_t) const {}

@@ -35,8 +35,10 @@ class Comm {
   // all[...] = the concatenation over ranks r = 0..size-1 of each rank's `mine`, of which
   // rank r contributes counts[r] doubles (known to every rank).
   void allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const;
-  // The same for any 8-byte words (doubles, Vec3 components, IDs), moved bit for bit.
-  void allgatherv_words(const void* mine, const std::vector<long long>& counts, void* all) const;
+  // The same for elements of any type of elem_bytes bytes (counts in elements), moved bit
+  // for bit.
+  void allgatherv_bytes(const void* mine, const std::vector<long long>& counts, std::size_t elem_bytes,
+                        void* all) const;
   void allreduce_min(int* data, std::size_t n) const;
   void allreduce_sum(std::int64_t* data, std::size_t n) const;
   void allreduce_max(std::int64_t* data, std::size_t n) const;
