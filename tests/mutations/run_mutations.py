@@ -205,6 +205,19 @@ MPI_MUTATIONS = [
      "cuts_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) : n;",
      "cuts_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) + 1 : n;",
      "pieces cut inside a work group (its particles computed by one rank, sent by another)"),
+    # Parallel file I/O (caught by ic_file_parallel_read and restart_across_ranks).
+    ("mpi_write_rows_at_zero", "src/io/hdf5_util.cpp",
+     "auto [file_space, mem_space] = row_spaces(dims, w.row_begin, w.row_end - w.row_begin, name);",
+     "auto [file_space, mem_space] = row_spaces(dims, 0, w.row_end - w.row_begin, name);",
+     "every rank writes its rows of a collective file at row 0"),
+    ("mpi_ic_slice_ids_local", "src/io/snapshot.cpp",
+     "for (std::size_t i = 0; i < count; ++i) p.id[i] = first + i + 1;",
+     "for (std::size_t i = 0; i < count; ++i) p.id[i] = i + 1;",
+     "IDs of an IC file without ParticleIDs numbered within each rank's slice"),
+    ("mpi_restart_slices_not_gathered", "src/io/snapshot.cpp",
+     "if (rows != kAllRows) q.for_each_field([&](const char*, auto& a) { gather_slices(a, n, comm); });",
+     "if (false) q.for_each_field([&](const char*, auto& a) { gather_slices(a, n, comm); });",
+     "a restart file read in slices that are not gathered"),
 ]
 
 def run(cmd, cwd, log, timeout):
@@ -253,7 +266,8 @@ def main():
         env_prefix + "EMDEN_BIN=%s/bin/emden ./build/release/unit_tests --gtest_fail_fast --gtest_brief=1" % scratch)
     if a.mpi:
         build = "make -j%d bin/emden build/mpi/emden" % a.jobs
-        test = env_prefix + "MPI_TESTS='sedov evrard_20_steps' bash tests/mpi/run_mpi.sh"
+        test = env_prefix + ("MPI_TESTS='sedov evrard_20_steps ic_file_parallel_read restart_across_ranks' "
+                             "bash tests/mpi/run_mpi.sh")
     log_dir = os.path.join(scratch, "mutation_logs")
     os.makedirs(log_dir, exist_ok=True)
     # The unmutated tree must build and pass first.
