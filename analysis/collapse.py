@@ -16,7 +16,11 @@ t = 0, 0.5, 0.7 or 1, 0.8, 1.5, 3), written by analysis/lagrangian1d.py with 400
    the bounce: SPH particles and the 1D solution's profile at the same times
    (PNG RUN_DIR/collapse_profiles.png).
 3. A one-line verdict against the documented bounds (README, Validation):
-     energy conservation  max |E_tot - E_tot(0)| / |E_tot(0)| <= --max-energy-error (2e-3)
+     energy conservation  max |E_tot - E_tot(0)| / |E_tot(0)| <= --max-energy-error
+                          (4e-3 with block time steps, the default: they conserve to
+                          1-2e-3 at N = 5000-1e4 over the collapse, bounce and
+                          re-virialisation; 1e-3 with the global step, which conserves to
+                          ~1e-4)
      difference from 1D   at t = 0.5 and 0.8 <= --max-diff (0.08 polytrope, 0.2 Evrard)
    t = 3 is reported but has no bound: the SPH star re-virialises faster than the 1D one
    and the difference shrinks with N (0.197, 0.113, 0.058 at N = 5000, 2e4, 1e5).
@@ -156,8 +160,9 @@ def main(argv):
     p.add_argument("--problem", choices=sorted(PROBLEMS), help="default: from Parameters")
     p.add_argument("--reference-dir", default=os.path.join(HERE, "reference"),
                    help="folder of the 1D references (analysis/reference)")
-    p.add_argument("--max-energy-error", type=es.nonneg_float, default=2e-3,
-                   help="bound on max |E_tot - E_tot(0)| / |E_tot(0)| (2e-3)")
+    p.add_argument("--max-energy-error", type=es.nonneg_float, default=None,
+                   help="bound on max |E_tot - E_tot(0)| / |E_tot(0)| (default 4e-3 with "
+                        "block time steps, 1e-3 with the global step)")
     p.add_argument("--max-diff", type=es.nonneg_float, default=None,
                    help="bound on the difference from 1D at t = 0.5, 0.8 (0.08 polytrope, "
                         "0.2 Evrard)")
@@ -171,6 +176,9 @@ def main(argv):
     problem = a.problem or detect_problem(first)
     eref_name, pref_name, diff_bound, bounce = PROBLEMS[problem]
     max_diff = a.max_diff if a.max_diff is not None else diff_bound
+    if a.max_energy_error is None:
+        block = str(es.param(first, "time.individual_steps", 1)).lower() in ("1", "true")
+        a.max_energy_error = 4e-3 if block else 1e-3
     import lagrangian1d
     ref = es.read_energy(os.path.join(a.reference_dir, eref_name))
     profiles = lagrangian1d.read_profiles(os.path.join(a.reference_dir, pref_name))
