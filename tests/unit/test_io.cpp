@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "io/hdf5_util.hpp"
 #include "io/snapshot.hpp"
 #include "util/params.hpp"
 #include "test_files.hpp"
@@ -889,4 +890,38 @@ TEST(IOSnapshot, LeavesNoHdf5ObjectsOpenOnSuccessOrFailure) {
   dup.parameters.push_back(dup.parameters.back());
   EXPECT_THROW(write_snapshot(snap, p, dup), std::runtime_error);
   EXPECT_EQ(H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL), 0);
+}
+
+TEST(IOFileRows, ReadRowsReadsExactlyTheSliceOfEachShape) {
+  // The parallel readers (IC and restart files on several MPI ranks) read row slices with
+  // h5::read_rows: every slice of an (N,) and an (N, 3) dataset, empty ones included, must
+  // hold exactly those rows.
+  TempDir tmp;
+  const std::string path = tmp.file("rows.hdf5");
+  const std::size_t n = 11;
+  std::vector<double> col(n), vec(3 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    col[i] = 0.5 + static_cast<double>(i);
+    for (int k = 0; k < 3; ++k) vec[3 * i + k] = 100.0 * static_cast<double>(i) + k;
+  }
+  {
+    emden::h5::Id f = emden::h5::create_file(path);
+    emden::h5::write_rows(f, "col", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, col.data(), {n}, emden::FileWriters());
+    emden::h5::write_rows(f, "vec", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, vec.data(), {n, 3}, emden::FileWriters());
+    f.close("close");
+  }
+  emden::h5::Id f = emden::h5::open_file_readonly(path);
+  emden::h5::Id dc(H5Dopen2(f, "col", H5P_DEFAULT)), dv(H5Dopen2(f, "vec", H5P_DEFAULT));
+  for (std::size_t b = 0; b <= n; ++b)
+    for (std::size_t e = b; e <= n; ++e) {
+      std::vector<double> c(e - b + 1, -1.0), v(3 * (e - b) + 1, -1.0);
+      emden::h5::read_rows(dc, H5T_NATIVE_DOUBLE, b, e, c.data());
+      emden::h5::read_rows(dv, H5T_NATIVE_DOUBLE, b, e, v.data());
+      for (std::size_t i = b; i < e; ++i) {
+        EXPECT_EQ(c[i - b], col[i]);
+        for (int k = 0; k < 3; ++k) EXPECT_EQ(v[3 * (i - b) + k], vec[3 * i + k]);
+      }
+      EXPECT_EQ(c[e - b], -1.0);  // nothing beyond the slice
+      EXPECT_EQ(v[3 * (e - b)], -1.0);
+    }
 }
