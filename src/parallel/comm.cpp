@@ -53,21 +53,7 @@ Comm Comm::world() {
 }
 
 void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const {
-  if (size_ == 1) {
-    if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * sizeof(double));
-    return;
-  }
-  std::vector<int> cnt(size_), disp(size_);
-  long long off = 0;
-  for (int r = 0; r < size_; ++r) {
-    if (counts[r] > INT_MAX || off > INT_MAX) throw std::runtime_error("allgatherv: message over 2^31 doubles");
-    cnt[r] = static_cast<int>(counts[r]);
-    disp[r] = static_cast<int>(off);
-    off += counts[r];
-  }
-  bytes_received_ += static_cast<double>(off - counts[rank_]) * sizeof(double);
-  check(MPI_Allgatherv(mine, cnt[rank_], MPI_DOUBLE, all, cnt.data(), disp.data(), MPI_DOUBLE, MPI_COMM_WORLD),
-        "MPI_Allgatherv");
+  allgatherv_bytes(mine, counts, sizeof(double), all);
 }
 
 void Comm::allgatherv_bytes(const void* mine, const std::vector<long long>& counts, std::size_t elem_bytes,
@@ -137,7 +123,7 @@ void Comm::finalize() {}
 void Comm::abort_all(int status) { std::exit(status); }
 Comm Comm::world() { return Comm(); }
 void Comm::allgatherv(const double* mine, const std::vector<long long>& counts, double* all) const {
-  if (counts[0] > 0 && all != mine) std::memmove(all, mine, static_cast<std::size_t>(counts[0]) * sizeof(double));
+  allgatherv_bytes(mine, counts, sizeof(double), all);
 }
 void Comm::allgatherv_bytes(const void* mine, const std::vector<long long>& counts, std::size_t elem_bytes,
                             void* all) const {
