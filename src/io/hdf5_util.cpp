@@ -133,7 +133,9 @@ Id create_file(const std::string& path, const Writers& w) {
     check_err(H5Pset_coll_metadata_write(fapl, 1), "H5Pset_coll_metadata_write");
     const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
     const std::string err = first_error(f < 0 ? "cannot create HDF5 file: " + take_error_message() : "", w);
-    if (!err.empty()) throw Error(err);  // (H5Fcreate is collective: it fails on every rank or none)
+    // (A rank whose H5Fcreate succeeded while another's failed keeps its file open: it
+    // cannot be closed alone; the caller stops every rank.)
+    if (!err.empty()) throw AgreedError(err);
     return Id(f);
 #else
     throw Error("collective HDF5 writes need the MPI build (parallel HDF5)");
@@ -456,7 +458,7 @@ Id write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_typ
     const herr_t rc = H5Dwrite(dset, mem_type, mem_space, file_space, dxpl, rows);
     const std::string mine = rc < 0 ? "cannot write dataset '" + name + "': " + take_error_message() : "";
     const std::string err = first_error(mine, w);  // the failing rank's reason, on every rank
-    if (!err.empty()) throw Error(err);
+    if (!err.empty()) throw AgreedError(err);
   }
   return dset;
 #else

@@ -21,6 +21,11 @@ namespace emden::h5 {
 struct Error : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+// A failure of a collective call that every rank has agreed on (thrown on every rank alike,
+// with the failing rank's reason); the file may be left open on some ranks.
+struct AgreedError : Error {
+  using Error::Error;
+};
 
 // Switches HDF5's exit handler off, so that a file whose write failed (ENOSPC, EFBIG) does
 // not crash the process at exit; idempotent.  Effective only before any other HDF5 call:

@@ -469,45 +469,80 @@ std::string check_free_space(const std::string& file, double data_bytes) {
   return buf;
 }
 
-// Write through "<path>.tmp", flush to disk, rename over path.  Collective writers: all
-// ranks write the temporary file together, agree on the outcome, and rank 0 alone flushes
-// and renames it; every rank returns, or throws the same message, when that is done.
-void write_atomically(const std::string& path, const char* what, const std::function<void(hid_t)>& body,
-                      const h5::Writers& w, double data_bytes) {
-  h5::quiet();
-  const std::string tmp = path + ".tmp";
+// Every rank of a collective write stops at once with exit 1, after `message` (printed by
+// the rank that has it).  For failures after the file was created: parallel HDF5 1.10 can
+// neither close such a file (its metadata flush fails on one rank and leaves the others in
+// mismatched barriers inside the library) nor leave it open through MPI_Finalize (its
+// finalize hook closes every open file, collectively, and hangs the same way), so the
+// process must not return.
+[[noreturn]] void stop_every_rank(const std::string& message) {
+  std::fprintf(stderr, "emden: error: %s\n", message.c_str());
+  std::fflush(stderr);
+  Comm::abort_all(1);
+}
+
+// The collective form of write_atomically: all ranks write the temporary file together;
+// rank 0 alone flushes and renames it.  A write that would not fit is refused before
+// anything is created (an ordinary error on every rank); a failure after that ends every
+// rank (stop_every_rank): an agreed one (a dataset transfer or the creation failed on some
+// rank) once rank 0 has removed the temporary file, any other (met by one rank alone: out of
+// memory, say, while the others wait in a collective call) at once.
+void write_collectively(const std::string& path, const std::string& tmp, const char* what,
+                        const std::function<void(hid_t)>& body, const h5::Writers& w, double data_bytes) {
+  const std::string head = path + ": cannot write " + what + ": ";
+  // A collective file whose data went in but whose closing metadata flush fails on one rank
+  // (a disk filled up just then) hangs the ranks inside HDF5: refuse a write that would not
+  // fit.  Another process filling the disk during the write remains a risk (README,
+  // "Running on several processes").
   std::string err;
-  if (w.collective()) {
-    // A collective file whose data went in but whose closing metadata flush fails on one
-    // rank (a disk filled up just then) leaves the ranks in mismatched barriers inside HDF5,
-    // which no agreement outside it can undo: refuse a write that would not fit, before
-    // anything is written (on every rank alike).  Another process filling the disk during
-    // the write remains a risk (README, "Running on several processes").
-    if (w.root()) err = check_free_space(tmp, data_bytes);
-    err = h5::first_error(err, w);
-    if (!err.empty()) throw std::runtime_error(path + ": cannot write " + what + ": " + err);
-  }
+  if (w.root()) err = check_free_space(tmp, data_bytes);
+  err = h5::first_error(err, w);
+  if (!err.empty()) throw std::runtime_error(head + err);
   try {
     h5::Id file = h5::create_file(tmp, w);
     try {
       body(file);
     } catch (...) {
-      // A collective file whose write failed (agreed by every rank) is left open: parallel
-      // HDF5 1.10 cannot close it (its metadata flush fails on one rank and leaves the
-      // others in a barrier).  main then stops every rank with MPI_Abort (exit 1), after
-      // rank 0 has removed the temporary file below.
-      if (w.collective()) (void)file.release();
+      (void)file.release();  // never closed (see stop_every_rank)
       throw;
     }
     file.close("cannot close (flush) the file");
-  } catch (const std::exception& e) {
+  } catch (const h5::AgreedError& e) {
     err = e.what();
+  } catch (const std::exception& e) {
+    stop_every_rank(head + e.what());
   }
+  if (!err.empty()) {
+    if (w.root()) ::unlink(tmp.c_str());
+    (void)h5::first_error("", w);  // a barrier: no rank aborts before rank 0 has unlinked
+    if (w.root()) stop_every_rank(head + err);
+    (void)h5::first_error("", w);  // rank 0 never joins: this waits for its abort
+    Comm::abort_all(1);
+  }
+  if (w.root()) err = sync_and_rename(tmp, path);
   err = h5::first_error(err, w);
-  if (err.empty() && w.root()) err = sync_and_rename(tmp, path);
-  else if (!err.empty() && w.root()) ::unlink(tmp.c_str());  // unlink, not remove: never a directory
-  // (also the barrier that keeps the other ranks from aborting before rank 0 has unlinked)
-  err = h5::first_error(err, w);
+  if (!err.empty()) throw std::runtime_error(head + err);  // the file was closed: a clean error
+}
+
+// Write through "<path>.tmp", flush to disk, rename over path (collective writers:
+// write_collectively).
+void write_atomically(const std::string& path, const char* what, const std::function<void(hid_t)>& body,
+                      const h5::Writers& w, double data_bytes) {
+  h5::quiet();
+  const std::string tmp = path + ".tmp";
+  if (w.collective()) {
+    write_collectively(path, tmp, what, body, w, data_bytes);
+    return;
+  }
+  try {
+    h5::Id file = h5::create_file(tmp);
+    body(file);
+    file.close("cannot close (flush) the file");
+  } catch (const std::exception& e) {
+    ::unlink(tmp.c_str());  // unlink, not remove: never delete a directory of that name
+    throw std::runtime_error(path + ": cannot write " + what + ": " + e.what());
+  }
+  const std::string err = sync_and_rename(tmp, path);
   if (!err.empty()) throw std::runtime_error(path + ": cannot write " + what + ": " + err);
 }
 
@@ -1022,7 +1057,10 @@ void gather_slices(std::vector<T>& a, std::size_t n, const Comm& comm) {
     counts[static_cast<std::size_t>(r)] = static_cast<long long>(s.second - s.first);
   }
   std::vector<T> all(n);
-  comm.allgatherv_bytes(a.data(), counts, sizeof(T), all.data());
+  // (a copy of comm: its byte counter is the run's step exchanges only, summary.json's
+  // exchange_bytes_received)
+  const Comm c = comm;
+  c.allgatherv_bytes(a.data(), counts, sizeof(T), all.data());
   a.swap(all);
 }
 

@@ -185,6 +185,39 @@ t_disk_full() {
   echo "identical: exit 1, one error line, no partial file, the earlier snapshot intact"
 }
 
+# A collective write that fails on one rank only (a file-size limit on that rank, SIGXFSZ
+# ignored: its MPI-IO writes fail with EFBIG): the failure is agreed, every rank stops with
+# exit 1 and one line giving that rank's reason, and no temporary file is left; for
+# `emden ic` (rank 1 limited) and for a run's first snapshot (rank 0 limited).  Before the
+# agreement, and with the failed file closed or left to MPI_Finalize, the ranks hung.
+t_write_fails_on_one_rank() {
+  local d=$OUT/onerank log rc
+  mkdir -p "$d"
+  cat >"$d/wrap.sh" <<'SH'
+#!/bin/sh
+if [ "$OMPI_COMM_WORLD_RANK" = "$CAP_RANK" ]; then ulimit -f 64; trap '' XFSZ; fi
+exec "$@"
+SH
+  chmod +x "$d/wrap.sh"
+  for what in ic run; do
+    log=$d/$what.log
+    if [ "$what" = ic ]; then
+      CAP_RANK=1 OMP_NUM_THREADS=1 timeout 120 mpirun --oversubscribe -np 2 "$d/wrap.sh" "$MPI_BIN" ic params/evrard.toml \
+        --set ic.particles=5000 -o "$d/ic.hdf5" 2>"$log"
+    else
+      CAP_RANK=0 OMP_NUM_THREADS=1 timeout 120 mpirun --oversubscribe -np 2 "$d/wrap.sh" "$MPI_BIN" run params/evrard.toml $Q \
+        --set ic.particles=5000 --set output.dir="$d/run" 2>"$log"
+    fi
+    rc=$?
+    [ "$rc" -eq 1 ] || { echo "$what: exit $rc, expected 1"; cat "$log"; return 1; }
+    [ "$(grep -c '^emden: error: .*cannot write snapshot: cannot write dataset' "$log")" -eq 1 ] \
+      || { echo "$what: expected one error line naming the dataset:"; cat "$log"; return 1; }
+    if find "$d" -name '*.tmp' | grep -q .; then echo "$what: temporary file left"; return 1; fi
+  done
+  [ ! -e "$d/ic.hdf5" ] && [ ! -e "$d/run/snapshot_0000.hdf5" ] || { echo "a failed file was renamed into place"; return 1; }
+  echo "identical: exit 1 and one error line from the failing rank, for ic and run; no partial file"
+}
+
 # Bad input on several ranks: exit 2, one error line, and another run's folder untouched.
 t_bad_input() {
   local log=$OUT/bad.log rc
@@ -248,7 +281,7 @@ if ! command -v mpirun >/dev/null 2>&1; then
   exit 0
 fi
 for t in ${MPI_TESTS:-sod sedov sedov_global evrard evrard_20_steps evrard_direct polytrope_relaxed turbulent_cloud \
-  restart_across_ranks gravity_vs_direct ic_file_parallel_read disk_full bad_input signal_stop signal_usr1_to_mpirun}; do
+  restart_across_ranks gravity_vs_direct ic_file_parallel_read disk_full write_fails_on_one_rank bad_input signal_stop signal_usr1_to_mpirun}; do
   check "$t" "t_$t"
 done
 echo
