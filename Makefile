@@ -60,7 +60,15 @@ $(SAN)/%.o: %.cpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(BASEFLAGS) -DEMDEN_BUILD_FLAGS='"sanitize"' $(SANFLAGS) -MMD -MP -c $< -o $@
 
-$(MPIB)/%.o: %.cpp
+# The MPI objects are rebuilt when their compiler flags change (build/mpi/flags records them):
+# objects built against another HDF5 flavour's headers must not be mixed in.
+$(MPIB)/flags: FORCE
+	@mkdir -p $(MPIB)
+	@echo '$(MPICXX) $(COREFLAGS) $(MPI_PKG_CFLAGS) $(OPTFLAGS)' > $@.tmp
+	@cmp -s $@.tmp $@ || mv $@.tmp $@
+	@rm -f $@.tmp
+
+$(MPIB)/%.o: %.cpp $(MPIB)/flags
 	@mkdir -p $(dir $@)
 	$(MPICXX) $(COREFLAGS) $(MPI_PKG_CFLAGS) -DEMDEN_MPI -DOMPI_SKIP_MPICXX -DEMDEN_BUILD_FLAGS='"$(OPTFLAGS) MPI"' $(OPTFLAGS) -MMD -MP -c $< -o $@
 
