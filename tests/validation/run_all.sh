@@ -198,6 +198,9 @@ polytrope_collapse() {
     # 6.5e-2 at t = 0.8 at this N, 2.0e-2 and 4.4e-2 at N = 2e4).
     $PYTHON analysis/lagrangian1d.py compare "$OUT/poly_col/energy.txt" \
       analysis/reference/polytrope_collapse_1d.txt --times 0.5,0.8 --max-rel 0.08 &&
+    # The verdict make demo prints (analysis/collapse.py, its default bounds) must be PASS on
+    # the default problem (it said FAIL, at 2.0e-3 against a 2e-3 bound, until 2026-12-17).
+    $PYTHON analysis/collapse.py "$OUT/poly_col" --no-plot &&
     $EMDEN run params/polytrope_collapse.toml $QUIET --set output.dir="\"$OUT/poly_col_half\"" \
       --set ic.particles=2500 --set time.end=0.8 --set output.snapshot_interval=0.4 &&
     converges_1d "$OUT/poly_col_half/energy.txt" "$OUT/poly_col/energy.txt" analysis/reference/polytrope_collapse_1d.txt
