@@ -537,7 +537,7 @@ void Simulation::restart(const std::string& file) {
 }
 
 void Simulation::open_energy_file(bool append) {
-  on_root(domain_.comm(), [&] {  // rank 0 writes every file
+  on_root(domain_.comm(), [&] {  // rank 0 writes the text files (HDF5 files: every rank together)
     energy_log_.open((fs::path(out_dir_) / "energy.txt").string(),
                      "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max E_lost", append);
   });
