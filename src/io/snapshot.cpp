@@ -209,21 +209,26 @@ void write_field_attrs(hid_t dset, const FieldInfo& f, const RunUnits& u) {
   h5::write_attr_double(dset, "h-scale-exponent", 0.0);
 }
 
-// This writer's first row of a per-particle array that every rank holds whole.
+// This writer's rows [first, last) of n (all of them for one writer), and its first row of
+// a per-particle array that every rank holds whole.
+std::pair<std::size_t, std::size_t> own_rows(std::size_t n, const h5::Writers& w) {
+  return w.collective() ? std::make_pair(w.row_begin, w.row_end) : std::make_pair(std::size_t{0}, n);
+}
 template <class T>
 const T* first_row(const std::vector<T>& a, const h5::Writers& w) {
-  return a.data() + (w.collective() ? w.row_begin : 0);
+  return a.data() + own_rows(a.size(), w).first;
 }
 
-void write_scalar_field(hid_t g, const char* name, const std::vector<double>& a,
-                        const FieldInfo& f, const RunUnits& u, const h5::Writers& w) {
-  h5::Id d = h5::write_rows(g, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, first_row(a, w), {a.size()}, w);
+// Per-particle datasets of n rows; `rows` points at this writer's first row.
+void write_scalar_field(hid_t g, const char* name, const double* rows, std::size_t n, const FieldInfo& f,
+                        const RunUnits& u, const h5::Writers& w) {
+  h5::Id d = h5::write_rows(g, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, rows, {n}, w);
   write_field_attrs(d, f, u);
 }
 
-void write_vec_field(hid_t g, const char* name, const std::vector<Vec3>& a, const FieldInfo& f,
+void write_vec_field(hid_t g, const char* name, const Vec3* rows, std::size_t n, const FieldInfo& f,
                      const RunUnits& u, const h5::Writers& w) {
-  h5::Id d = h5::write_rows(g, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, first_row(a, w), {a.size(), 3}, w);
+  h5::Id d = h5::write_rows(g, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, rows, {n, 3}, w);
   write_field_attrs(d, f, u);
 }
 
@@ -397,30 +402,32 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool
   }
   {
     h5::Id g = h5::create_group(file, "PartType0");
+    // Derived datasets are computed for this writer's rows only.
+    const auto [r0, r1] = own_rows(n, w);
     if (shift.active) {
-      std::vector<Vec3> pos(p.pos);
-      for (Vec3& x : pos) x = x + shift.shift;
-      write_vec_field(g, "Coordinates", pos, kCoordinates, u, w);
+      std::vector<Vec3> pos(r1 - r0);
+      for (std::size_t i = r0; i < r1; ++i) pos[i - r0] = p.pos[i] + shift.shift;
+      write_vec_field(g, "Coordinates", pos.data(), n, kCoordinates, u, w);
     } else {
-      write_vec_field(g, "Coordinates", p.pos, kCoordinates, u, w);
+      write_vec_field(g, "Coordinates", first_row(p.pos, w), n, kCoordinates, u, w);
     }
-    write_vec_field(g, "Velocities", p.vel, kVelocities, u, w);
-    write_scalar_field(g, "Masses", p.mass, kMasses, u, w);
+    write_vec_field(g, "Velocities", first_row(p.vel, w), n, kVelocities, u, w);
+    write_scalar_field(g, "Masses", first_row(p.mass, w), n, kMasses, u, w);
     {
       h5::Id d = h5::write_rows(g, "ParticleIDs", H5T_STD_U64LE, H5T_NATIVE_UINT64, first_row(p.id, w), {n}, w);
       write_field_attrs(d, kIDs, u);
     }
-    write_scalar_field(g, "InternalEnergy", p.u, kInternalEnergy, u, w);
-    write_scalar_field(g, "Density", p.rho, kDensity, u, w);
-    std::vector<double> hsml(n);
-    for (std::size_t i = 0; i < n; ++i) hsml[i] = meta.kernel_support * p.h[i];
-    write_scalar_field(g, "SmoothingLength", hsml, kSmoothingLength, u, w);
-    write_scalar_field(g, "Pressure", p.pressure, kPressure, u, w);
-    write_vec_field(g, "Acceleration", p.acc, kAcceleration, u, w);
-    write_scalar_field(g, "ViscosityAlpha", p.alpha, kViscosityAlpha, u, w);
+    write_scalar_field(g, "InternalEnergy", first_row(p.u, w), n, kInternalEnergy, u, w);
+    write_scalar_field(g, "Density", first_row(p.rho, w), n, kDensity, u, w);
+    std::vector<double> hsml(r1 - r0);
+    for (std::size_t i = r0; i < r1; ++i) hsml[i - r0] = meta.kernel_support * p.h[i];
+    write_scalar_field(g, "SmoothingLength", hsml.data(), n, kSmoothingLength, u, w);
+    write_scalar_field(g, "Pressure", first_row(p.pressure, w), n, kPressure, u, w);
+    write_vec_field(g, "Acceleration", first_row(p.acc, w), n, kAcceleration, u, w);
+    write_scalar_field(g, "ViscosityAlpha", first_row(p.alpha, w), n, kViscosityAlpha, u, w);
     if (meta.gravity) {
-      write_scalar_field(g, "Potential", p.potential, kPotential, u, w);
-      write_vec_field(g, "GravityAcceleration", p.acc_grav, kGravityAcceleration, u, w);
+      write_scalar_field(g, "Potential", first_row(p.potential, w), n, kPotential, u, w);
+      write_vec_field(g, "GravityAcceleration", first_row(p.acc_grav, w), n, kGravityAcceleration, u, w);
     }
   }
 }

@@ -112,10 +112,20 @@ t_gravity_vs_direct() {
   local s="--set ic.particles=5000"
   mpi 1 ic params/evrard.toml $s --set gravity.solver=\"direct\" -o "$OUT/grav_direct.hdf5" || return 1
   for k in 2 4; do mpi "$k" ic params/evrard.toml $s -o "$OUT/grav_tree_np$k.hdf5" || return 1; done
-  $PYTHON - "$OUT/grav_direct.hdf5" "$OUT/grav_tree_np2.hdf5" "$OUT/grav_tree_np4.hdf5" <<'PY'
+  serial ic params/evrard.toml $s -o "$OUT/grav_tree_serial.hdf5" || return 1
+  $PYTHON - "$OUT/grav_direct.hdf5" "$OUT/grav_tree_np2.hdf5" "$OUT/grav_tree_np4.hdf5" "$OUT/grav_tree_serial.hdf5" <<'PY'
 import sys
 import h5py
 import numpy as np
+# The IC files written collectively by 2 and 4 ranks hold the OpenMP binary's bits in every
+# dataset (the open-boundary coordinate shift included).
+with h5py.File(sys.argv[4], "r") as s:
+    for path in sys.argv[2:4]:
+        with h5py.File(path, "r") as f:
+            for k in s["PartType0"]:
+                assert f["PartType0/" + k][...].tobytes() == s["PartType0/" + k][...].tobytes(), (path, k)
+            assert np.array_equal(f["Header"].attrs["CoordinateShift"], s["Header"].attrs["CoordinateShift"])
+print("identical: the ic files of 2 and 4 ranks and of the OpenMP binary, every dataset")
 def acc(path):
     with h5py.File(path, "r") as f:
         ids = f["PartType0/ParticleIDs"][...]
@@ -126,7 +136,8 @@ assert np.array_equal(t2.view(np.uint8), t4.view(np.uint8)), "tree forces on 2 a
 err = np.linalg.norm(t2 - direct, axis=1) / np.linalg.norm(direct, axis=1)
 med, p99 = np.median(err), np.percentile(err, 99)
 print(f"median relative error {med:.2e} (bound 1e-4), p99 {p99:.2e} (bound 1e-3)")
-# theta = 0.5 quadrupoles: README's table gives median 2.7e-5, p99 9.8e-5 at N = 1e4
+# the defaults (relative criterion, octupoles): measured median 6.5e-6, p99 8.0e-5 here;
+# the bounds are those of the quadrupole theta = 0.5 default before (median 2.7e-5 at N = 1e4)
 assert med < 1e-4 and p99 < 1e-3
 PY
 }
