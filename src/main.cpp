@@ -213,10 +213,12 @@ int run_main(int argc, char** argv) {
     // Bad input and failed runs are met by every rank alike (the same input, replicated
     // state, files through on_root); anything else (out of memory, say) may be one rank's
     // alone, and the others would wait for it for ever.
+    emden::ignore_signals_while_stopping();  // (another rank's abort may signal this one)
     std::fprintf(stderr, "emden: error: %s\n", e.what());
     if (emden::Comm::world().size() > 1) emden::Comm::abort_all(1);
     return 1;
   } catch (...) {
+    emden::ignore_signals_while_stopping();
     std::fprintf(stderr, "emden: error: unknown exception\n");
     if (emden::Comm::world().size() > 1) emden::Comm::abort_all(1);
     return 1;

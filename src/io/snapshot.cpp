@@ -18,6 +18,7 @@
 
 #include "io/hdf5_util.hpp"
 #include "io/xdmf.hpp"
+#include "util/signals.hpp"
 #include "util/params.hpp"
 
 
@@ -483,6 +484,7 @@ std::string check_free_space(const std::string& file, double data_bytes) {
 // finalize hook closes every open file, collectively, and hangs the same way), so the
 // process must not return.
 [[noreturn]] void stop_every_rank(const std::string& message) {
+  ignore_signals_while_stopping();  // (another rank's abort may signal this one)
   std::fprintf(stderr, "emden: error: %s\n", message.c_str());
   std::fflush(stderr);
   Comm::abort_all(1);

@@ -11,6 +11,7 @@ namespace emden {
 namespace {
 volatile std::sig_atomic_t g_signal = 0;
 volatile std::sig_atomic_t g_deferred = 0;
+volatile std::sig_atomic_t g_stopping = 0;
 
 // Async-signal-safe: only write(2) and _exit(2).
 void say(const char* s) {
@@ -19,6 +20,7 @@ void say(const char* s) {
 }
 
 extern "C" void on_signal(int sig) {
+  if (g_stopping) return;
   if (g_deferred) {
     if (g_signal == 0) {
       g_signal = sig;
@@ -51,5 +53,6 @@ void install_signal_handlers() {
 void defer_signals() { g_deferred = 1; }
 int pending_signal() { return g_signal; }
 void clear_pending_signal() { g_signal = 0; }
+void ignore_signals_while_stopping() { g_stopping = 1; }
 
 }  // namespace emden
