@@ -9,6 +9,8 @@
 #pragma once
 
 #include <cstddef>
+#include <tuple>
+#include <utility>
 
 #include "parallel/comm.hpp"
 
@@ -21,14 +23,18 @@ struct FileWriters {
   bool root() const { return comm.root(); }  // writes the run folder's other files (XDMF), renames
 };
 
-// All ranks of comm writing rows of n particles, rank r rows [n r / K, n (r + 1) / K).
+// Rank r of K's share of n rows, [n r / K, n (r + 1) / K): contiguous, in rank order, sizes
+// differing by at most one (the rows a rank writes, and the slice it reads).
+inline std::pair<std::size_t, std::size_t> rank_rows(std::size_t n, int r, int K) {
+  const auto k = static_cast<unsigned long long>(K), q = static_cast<unsigned long long>(r);
+  return {static_cast<std::size_t>(n * q / k), static_cast<std::size_t>(n * (q + 1) / k)};
+}
+
+// All ranks of comm writing rows of n particles, each its rank_rows.
 inline FileWriters file_writers(const Comm& comm, std::size_t n) {
   FileWriters w;
   w.comm = comm;
-  const auto K = static_cast<unsigned long long>(comm.size());
-  const auto r = static_cast<unsigned long long>(comm.rank());
-  w.row_begin = static_cast<std::size_t>(n * r / K);
-  w.row_end = static_cast<std::size_t>(n * (r + 1) / K);
+  std::tie(w.row_begin, w.row_end) = rank_rows(n, comm.rank(), comm.size());
   return w;
 }
 

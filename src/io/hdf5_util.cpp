@@ -113,14 +113,6 @@ bool exit_handler_off() {
 
 void init_library() { (void)exit_handler_off(); }
 
-bool parallel_io_available() {
-#ifdef H5_HAVE_PARALLEL
-  return true;
-#else
-  return false;
-#endif
-}
-
 std::string first_error(const std::string& err, const Writers& w) { return w.comm.first_message(err); }
 
 Id create_file(const std::string& path, const Writers& w) {

@@ -81,8 +81,6 @@ class Id {
 // agreed among the ranks, so that a failure on one rank (ENOSPC at one MPI-IO aggregator)
 // makes all fail together at the same call instead of leaving the others waiting.
 using Writers = FileWriters;
-// True without MPI, or when the library was built with parallel HDF5 (the MPI build).
-bool parallel_io_available();
 // The error of the lowest rank that has one ("" if none has), on every rank; err itself
 // for one writer.
 std::string first_error(const std::string& err, const Writers& w);

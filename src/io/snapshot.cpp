@@ -924,12 +924,6 @@ InitialConditions read_initial_conditions(const std::string& path, const RunUnit
 
 namespace {
 
-// Rank r's rows [n r / K, n (r + 1) / K) of the file's n particles (all of them on one).
-Rows slice_of(std::size_t n, int r, int K) {
-  const auto k = static_cast<unsigned long long>(K), q = static_cast<unsigned long long>(r);
-  return {static_cast<std::size_t>(n * q / k), static_cast<std::size_t>(n * (q + 1) / k)};
-}
-
 // Reads this rank's slice of the file (every particle on one rank); n = the file's count.
 InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_units, const Comm& comm,
                                 std::size_t& n_file) {
@@ -954,7 +948,7 @@ InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_uni
       const std::vector<hsize_t> dims = h5::dataset_shape(d);
       if (!dims.empty()) n = static_cast<std::size_t>(dims[0]);
     }
-    const Rows rows = comm.size() > 1 && n != kAnyN ? slice_of(n, comm.rank(), comm.size()) : kAllRows;
+    const Rows rows = comm.size() > 1 && n != kAnyN ? rank_rows(n, comm.rank(), comm.size()) : kAllRows;
     read_vec(g, "PartType0", "Coordinates", n, p.pos, rows);
     if (n == 0) throw h5::Error("PartType0 holds no particles");
     n_file = n;
@@ -1062,7 +1056,7 @@ template <class T>
 void gather_slices(std::vector<T>& a, std::size_t n, const Comm& comm) {
   std::vector<long long> counts(static_cast<std::size_t>(comm.size()));
   for (int r = 0; r < comm.size(); ++r) {
-    const Rows s = slice_of(n, r, comm.size());
+    const Rows s = rank_rows(n, r, comm.size());
     counts[static_cast<std::size_t>(r)] = static_cast<long long>(s.second - s.first);
   }
   std::vector<T> all(n);
@@ -1188,7 +1182,7 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
           const std::vector<hsize_t> dims = h5::dataset_shape(d);
           if (!dims.empty()) {
             n = static_cast<std::size_t>(dims[0]);
-            rows = slice_of(n, comm.rank(), comm.size());
+            rows = rank_rows(n, comm.rank(), comm.size());
           }
         }
         q.for_each_field([&](const char* name, auto& a) {
