@@ -1079,21 +1079,32 @@ void gather_ic_slices(Particles& p, std::size_t n, const Comm& comm) {
   p.resize(n);
 }
 
+// Runs read() on every rank; an E thrown on any rank (a read error of one slice) is thrown
+// on every rank, with the lowest failing rank's message, before anything collective
+// follows.  One process: read() runs as it is.
+template <class E, class F>
+void read_on_every_rank(const Comm& comm, F&& read) {
+  if (comm.size() == 1) {
+    read();
+    return;
+  }
+  std::string err;
+  try {
+    read();
+  } catch (const E& e) {
+    err = e.what();
+  }
+  err = comm.first_message(err);
+  if (!err.empty()) throw E(err);
+}
+
 // IC files are read in parallel: each rank its contiguous slice, then every rank gets all
 // of them (every rank holds every particle; the domain sorts them by key).  A failure on
 // any rank (a read error of one slice) stops every rank with that rank's message.
 InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units, const Comm& comm) {
   InitialConditions ic;
   std::size_t n = 0;
-  std::string err;
-  try {
-    ic = read_ic_slice(path, run_units, comm, n);
-  } catch (const InputError& e) {
-    if (comm.size() == 1) throw;
-    err = e.what();
-  }
-  err = comm.first_message(err);
-  if (!err.empty()) throw InputError(err);
+  read_on_every_rank<InputError>(comm, [&] { ic = read_ic_slice(path, run_units, comm, n); });
   if (comm.size() > 1) gather_ic_slices(ic.particles, n, comm);
   return ic;
 }
@@ -1118,16 +1129,8 @@ void write_restart(const std::string& path, const Particles& p, const SnapshotMe
 void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st, const Comm& comm) {
   // Read in parallel like IC files: each rank its slice of every field, then every rank
   // all of them; the checksums are verified on the whole arrays, on every rank.
-  std::string err;
   h5::Id file;
-  try {
-    file = open_input(path);
-  } catch (const InputError& e) {
-    if (comm.size() == 1) throw;
-    err = e.what();
-  }
-  err = comm.first_message(err);
-  if (!err.empty()) throw InputError(err);
+  read_on_every_rank<InputError>(comm, [&] { file = open_input(path); });
   try {
     if (!h5::is_group(file, "Restart")) throw h5::Error("not a restart file (no Restart group)");
     if (!h5::is_group(file, "Header")) throw h5::Error("no Header group");
@@ -1175,8 +1178,7 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
         if (!h5::has_attr(g, req)) throw h5::Error(std::string("missing attribute Restart/") + req);
       std::size_t n = kAnyN;
       Rows rows = kAllRows;
-      std::string slice_err;
-      try {
+      read_on_every_rank<h5::Error>(comm, [&] {  // (every rank reads alike up to here)
         if (comm.size() > 1 && h5::has_link(g, "pos")) {
           h5::Id d(h5::check_id(H5Dopen2(g, "pos", H5P_DEFAULT), "cannot open dataset Restart/pos"));
           const std::vector<hsize_t> dims = h5::dataset_shape(d);
@@ -1191,12 +1193,7 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
           if constexpr (std::is_same_v<T, Vec3>) read_vec(g, "Restart", name, n, a, rows);
           else read_col(g, "Restart", name, n, RestartType<T>::mem(), a, rows);
         });
-      } catch (const h5::Error& e) {
-        if (comm.size() == 1) throw;
-        slice_err = e.what();
-      }
-      slice_err = comm.first_message(slice_err);  // (every rank reads alike up to here)
-      if (!slice_err.empty()) throw h5::Error(slice_err);
+      });
       if (rows != kAllRows) q.for_each_field([&](const char*, auto& a) { gather_slices(a, n, comm); });
       if (!h5::has_attr(g, "StateChecksum")) throw h5::Error("missing attribute Restart/StateChecksum");
       if (h5::read_attr_string(g, "StateChecksum") != state_checksum_text(s))
