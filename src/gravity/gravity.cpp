@@ -12,6 +12,10 @@
 // of at most kGroup = 64 particles -- a node, or consecutive small sibling nodes merged
 // (octree leaves alone hold ~3 particles) -- whose particles share the interaction lists.
 // B is the group's bounding box and s_B = zeta max eps_i its largest softening radius.
+// Eight consecutive groups are walked together, one SIMD lane each (walk_batch): each gets
+// exactly the lists, in the same order, of its own walk, for ~10% less gravity time on the
+// collapsed Evrard sphere (the node tests are shared; the walk is bound by the chain of
+// dependent node loads, each next node depending on the last test).
 //
 // Opening criteria, for each node N met by the walk:
 //   * N is opened (never used as a multipole) when its bounding box overlaps B or lies
@@ -110,6 +114,27 @@ inline void softened_pair(const Kernel& K, double zeta, double r2, double hi, do
   f = 0.5 * (fi + fj);
   ph = 0.5 * (pi + pj);
 }
+
+// Appends [begin, end) to a list of particle ranges (merged with the last one if contiguous).
+inline void push_range(std::vector<int>& v, int begin, int end) {
+  if (!v.empty() && v.back() == begin) {  // contiguous with the previous range: extend it
+    v.back() = end;
+  } else {
+    v.push_back(begin);
+    v.push_back(end);
+  }
+}
+
+// Up to kLanes target groups walked together, one SIMD lane each (walk_batch in
+// gravity_simd.inc): each group's bounding box, softening radius and criterion.
+struct alignas(64) WalkBatch {
+  static constexpr int kLanes = 8;
+  double gmin[3][kLanes], gmax[3][kLanes];
+  double grs[kLanes];        // zeta max eps over the group's targets
+  double rel_bound[kLanes];  // error_tolerance * min |a_old| (relative criterion)
+  double use_rel[kLanes];    // 1: relative criterion, 0: geometric
+  unsigned live = 0;         // lanes holding a group
+};
 
 // Squared distance between the boxes [amin, amax] and [bmin, bmax] (0 if they overlap).
 inline double box_box_d2(const Vec3& amin, const Vec3& amax, const double bmin[3], const double bmax[3]) {
@@ -250,27 +275,19 @@ struct SimdOps {
   void (*soft)(const SoftContext&, const int*, int, Targets&, int, int);
   void (*multipoles)(const double*, int, const int*, int, Targets&);
   void (*octupoles)(const double*, int, const int*, int, Targets&);
+  void (*walk)(const gravity_detail::WalkNode*, int, const WalkBatch&, double, gravity_detail::Lists*);
 };
-
-inline void push_range(std::vector<int>& v, int begin, int end) {
-  if (!v.empty() && v.back() == begin) {  // contiguous with the previous range: extend it
-    v.back() = end;
-  } else {
-    v.push_back(begin);
-    v.push_back(end);
-  }
-}
 
 SimdOps simd_ops() {
 #if EMDEN_MULTI_ISA
   const int level = simd::level();
   if (level >= 2) return {gravity_simd_avx512::newton, gravity_simd_avx512::soft, gravity_simd_avx512::multipoles,
-          gravity_simd_avx512::octupoles};
+          gravity_simd_avx512::octupoles, gravity_simd_avx512::walk_batch};
   if (level == 1) return {gravity_simd_avx2::newton, gravity_simd_avx2::soft, gravity_simd_avx2::multipoles,
-          gravity_simd_avx2::octupoles};
+          gravity_simd_avx2::octupoles, gravity_simd_avx2::walk_batch};
 #endif
   return {gravity_simd_base::newton, gravity_simd_base::soft, gravity_simd_base::multipoles,
-          gravity_simd_base::octupoles};
+          gravity_simd_base::octupoles, gravity_simd_base::walk_batch};
 }
 
 }  // namespace
@@ -603,7 +620,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
   const int ngroups = static_cast<int>(groups_.size());
   const gravity_detail::Group* groups = groups_.data();
   const int nthreads = omp_get_max_threads();
-  if (static_cast<int>(lists_.size()) < nthreads) lists_.resize(nthreads);
+  if (static_cast<int>(lists_.size()) < WalkBatch::kLanes * nthreads) lists_.resize(WalkBatch::kLanes * nthreads);
   const double theta2 = s_.theta * s_.theta;
   const double G = s_.G;
   const double tol = s_.error_tolerance;
@@ -619,138 +636,138 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
                        &soft_kernel_};
   long long n_node = 0, n_part = 0;
 
+  // The groups with work here (in this rank's range; with block steps, with an active
+  // particle), walked kLanes at a time (walk_batch): consecutive groups, so neighbours.
+  work_groups_.clear();
+  for (int g = 0; g < ngroups; ++g) {
+    const gravity_detail::Group& grp = groups[g];
+    if (!range.has(static_cast<std::size_t>(grp.begin))) continue;  // another rank's group
+    bool any = !active;
+    for (int i = grp.begin; i < grp.end && !any; ++i) any = active[i];
+    if (any) work_groups_.push_back(g);
+  }
+  constexpr int kLanes = WalkBatch::kLanes;
+  const int lanes = walk_lanes_;  // groups per batch (kLanes but in tests)
+  const int nwork = static_cast<int>(work_groups_.size());
+  const int nbatches = (nwork + lanes - 1) / lanes;
+  const int* work = work_groups_.data();
+
   // Small problems run on one thread: a parallel region costs more than it saves there.
 #pragma omp parallel reduction(+ : n_node, n_part) if (n >= 4096)
   {
-    gravity_detail::Lists& L = lists_[omp_get_thread_num()];
+    gravity_detail::Lists* lists = &lists_[kLanes * omp_get_thread_num()];
     Targets T;
     T.sp.n = 0;
-    std::vector<int> targets;  // the group's particles that get forces (all, or the active ones)
-    targets.reserve(kGroup);
+    WalkBatch B;
+    std::vector<int> lane_targets[kLanes];  // each group's particles that get forces
+    for (auto& v : lane_targets) v.reserve(kGroup);
 #pragma omp for schedule(dynamic)
-    for (int g = 0; g < ngroups; ++g) {
-      const gravity_detail::Group& grp = groups[g];
-      if (!range.has(static_cast<std::size_t>(grp.begin))) continue;  // another rank's group
-      const GroupClock clock(range, active, grp.begin, grp.end);
-      Vec3 gmin = grp.bmin, gmax = grp.bmax;
-      double grs = grp.rsoft;
-      targets.clear();
-      if (!active) {
-        for (int i = grp.begin; i < grp.end; ++i) targets.push_back(i);
-      } else {
-        // Block steps: walk for the active particles only, with their (tighter) bounds.
-        const double inf = std::numeric_limits<double>::infinity();
-        gmin = Vec3(inf, inf, inf);
-        gmax = Vec3(-inf, -inf, -inf);
-        grs = 0.0;
-        for (int i = grp.begin; i < grp.end; ++i) {
-          if (!active[i]) continue;
-          targets.push_back(i);
-          for (int k = 0; k < 3; ++k) {
-            gmin[k] = std::min(gmin[k], p.pos[i][k]);
-            gmax[k] = std::max(gmax[k], p.pos[i][k]);
-          }
-          grs = std::max(grs, zeta_ * eps[i]);
-        }
-        if (targets.empty()) continue;
-      }
-      const int nt = static_cast<int>(targets.size());
-      double amin = std::numeric_limits<double>::infinity();
-      if (relative)
-        for (int i : targets) amin = std::min(amin, norm(p.acc_grav[i]));
-      const bool use_rel = relative && amin > 0 && std::isfinite(amin);
-      const double rel_bound = tol * amin;
-
-      // ---- walk: build the group's interaction lists
-      L.clear();
-      int i = 0;
-      while (i < nnodes) {
-        const gravity_detail::WalkNode& nd = walk[i];
-        const bool leaf = nd.flags & gravity_detail::WalkNode::kLeaf;
-        if (nd.flags & gravity_detail::WalkNode::kMassless) {  // contributes nothing
-          i = nd.next;
-          continue;
-        }
-        const double db2 = box_box_d2(gmin, gmax, nd.bmin, nd.bmax);
-        const double rs = std::max(grs, nd.rsoft);
-        if (db2 > 0 && db2 >= rs * rs) {  // every pair is Newtonian
-          const double d2 = point_box_d2(nd.com, gmin, gmax);
-          const bool accept = use_rel ? nd.gml2 <= rel_bound * d2 * d2 : nd.l2 < theta2 * d2;
-          if (accept && nd.count > kMinMultipole) {
-            L.nodes.push_back(i);
-            i = nd.next;
-          } else if (accept || leaf) {
-            push_range(L.newton, nd.begin, nd.begin + nd.count);
-            i = nd.next;
-          } else {
-            ++i;
-          }
-        } else if (leaf) {
-          L.soft_leaves.push_back(i);
-          i = nd.next;
+    for (int bi = 0; bi < nbatches; ++bi) {
+      const int g0 = bi * lanes, g1 = std::min(nwork, g0 + lanes);
+      // (the groups between two of the batch hold no particle computed here)
+      const GroupClock clock(range, active, groups[work[g0]].begin, groups[work[g1 - 1]].end);
+      B.live = 0;
+      for (int l = 0; l < kLanes; ++l) {
+        const gravity_detail::Group& grp = groups[work[std::min(g0 + l, g1 - 1)]];  // spare lanes: copies
+        std::vector<int>& targets = lane_targets[l];
+        Vec3 gmin = grp.bmin, gmax = grp.bmax;
+        double grs = grp.rsoft;
+        targets.clear();
+        if (!active) {
+          for (int i = grp.begin; i < grp.end; ++i) targets.push_back(i);
         } else {
-          ++i;
+          // Block steps: walk for the active particles only, with their (tighter) bounds.
+          const double inf = std::numeric_limits<double>::infinity();
+          gmin = Vec3(inf, inf, inf);
+          gmax = Vec3(-inf, -inf, -inf);
+          grs = 0.0;
+          for (int i = grp.begin; i < grp.end; ++i) {
+            if (!active[i]) continue;
+            targets.push_back(i);
+            for (int k = 0; k < 3; ++k) {
+              gmin[k] = std::min(gmin[k], p.pos[i][k]);
+              gmax[k] = std::max(gmax[k], p.pos[i][k]);
+            }
+            grs = std::max(grs, zeta_ * eps[i]);
+          }
         }
+        double amin = std::numeric_limits<double>::infinity();
+        if (relative)
+          for (int i : targets) amin = std::min(amin, norm(p.acc_grav[i]));
+        const bool use_rel = relative && amin > 0 && std::isfinite(amin);
+        for (int k = 0; k < 3; ++k) B.gmin[k][l] = gmin[k], B.gmax[k][l] = gmax[k];
+        B.grs[l] = grs;
+        B.rel_bound[l] = tol * amin;
+        B.use_rel[l] = use_rel ? 1.0 : 0.0;
+        if (g0 + l < g1) B.live |= 1u << l;
+        lists[l].clear();
       }
+      // ---- walk: build the groups' interaction lists (gravity.cpp's header: the criteria)
+      ops.walk(walk, nnodes, B, theta2, lists);
 
-      // ---- apply the lists to the group's particles, kChunk at a time
-      long long n_newton = 0, n_soft = 0;
-      for (std::size_t r = 0; r < L.newton.size(); r += 2) n_newton += L.newton[r + 1] - L.newton[r];
-      for (int leaf : L.soft_leaves) n_soft += walk[leaf].count;
-      const int nr_newton = static_cast<int>(L.newton.size() / 2);
-      const int n_mp = static_cast<int>(L.nodes.size());
-      for (int b = 0; b < nt; b += kChunk) {
-        T.n = std::min(kChunk, nt - b);
-        for (int t = 0; t < T.n + 8; ++t) {
-          const int j = targets[b + std::min(t, T.n - 1)];  // padding: copies of the last target
-          T.x[t] = p.pos[j].x;
-          T.y[t] = p.pos[j].y;
-          T.z[t] = p.pos[j].z;
-          T.h[t] = eps[j];
-          T.hinv[t] = epsinv_[j];
-          T.idx[t] = j;
-          T.ax[t] = T.ay[t] = T.az[t] = T.pot[t] = 0.0;
-          T.sax[t] = T.say[t] = T.saz[t] = T.spot[t] = 0.0;
-        }
-        // Fixed order for every particle: Newtonian particles, then per subblock of 8
-        // targets (fixed, whatever the vector width) the possibly-softened leaves that are
-        // Newtonian for the whole subblock, the far pairs of the others, the softened
-        // pairs; nodes.
-        ops.newton(pos, mass, L.newton.data(), nr_newton, T, 0, T.n);
-        for (int s0 = 0; s0 < T.n; s0 += 8) {
-          const int s1 = std::min(s0 + 8, T.n);
-          Vec3 smin(T.x[s0], T.y[s0], T.z[s0]), smax = smin;
-          double hmax = T.h[s0];
-          for (int t = s0 + 1; t < s1; ++t) {
-            smin = Vec3(std::min(smin.x, T.x[t]), std::min(smin.y, T.y[t]), std::min(smin.z, T.z[t]));
-            smax = Vec3(std::max(smax.x, T.x[t]), std::max(smax.y, T.y[t]), std::max(smax.z, T.z[t]));
-            hmax = std::max(hmax, T.h[t]);
+      for (int l = 0; l < g1 - g0; ++l) {
+        gravity_detail::Lists& L = lists[l];
+        const std::vector<int>& targets = lane_targets[l];
+        const int nt = static_cast<int>(targets.size());
+        // ---- apply the lists to the group's particles, kChunk at a time
+        long long n_newton = 0, n_soft = 0;
+        for (std::size_t r = 0; r < L.newton.size(); r += 2) n_newton += L.newton[r + 1] - L.newton[r];
+        for (int leaf : L.soft_leaves) n_soft += walk[leaf].count;
+        const int nr_newton = static_cast<int>(L.newton.size() / 2);
+        const int n_mp = static_cast<int>(L.nodes.size());
+        for (int b = 0; b < nt; b += kChunk) {
+          T.n = std::min(kChunk, nt - b);
+          for (int t = 0; t < T.n + 8; ++t) {
+            const int j = targets[b + std::min(t, T.n - 1)];  // padding: copies of the last target
+            T.x[t] = p.pos[j].x;
+            T.y[t] = p.pos[j].y;
+            T.z[t] = p.pos[j].z;
+            T.h[t] = eps[j];
+            T.hinv[t] = epsinv_[j];
+            T.idx[t] = j;
+            T.ax[t] = T.ay[t] = T.az[t] = T.pot[t] = 0.0;
+            T.sax[t] = T.say[t] = T.saz[t] = T.spot[t] = 0.0;
           }
-          const double srs = zeta_ * hmax;
-          L.sub_newton.clear();
-          L.sub_soft.clear();
-          for (int leaf : L.soft_leaves) {
-            const gravity_detail::WalkNode& nd = walk[leaf];
-            const double db2 = box_box_d2(smin, smax, nd.bmin, nd.bmax);
-            const double rs = std::max(srs, nd.rsoft);
-            push_range(db2 > 0 && db2 >= rs * rs ? L.sub_newton : L.sub_soft, nd.begin, nd.begin + nd.count);
+          // Fixed order for every particle: Newtonian particles, then per subblock of 8
+          // targets (fixed, whatever the vector width) the possibly-softened leaves that are
+          // Newtonian for the whole subblock, the far pairs of the others, the softened
+          // pairs; nodes.
+          ops.newton(pos, mass, L.newton.data(), nr_newton, T, 0, T.n);
+          for (int s0 = 0; s0 < T.n; s0 += 8) {
+            const int s1 = std::min(s0 + 8, T.n);
+            Vec3 smin(T.x[s0], T.y[s0], T.z[s0]), smax = smin;
+            double hmax = T.h[s0];
+            for (int t = s0 + 1; t < s1; ++t) {
+              smin = Vec3(std::min(smin.x, T.x[t]), std::min(smin.y, T.y[t]), std::min(smin.z, T.z[t]));
+              smax = Vec3(std::max(smax.x, T.x[t]), std::max(smax.y, T.y[t]), std::max(smax.z, T.z[t]));
+              hmax = std::max(hmax, T.h[t]);
+            }
+            const double srs = zeta_ * hmax;
+            L.sub_newton.clear();
+            L.sub_soft.clear();
+            for (int leaf : L.soft_leaves) {
+              const gravity_detail::WalkNode& nd = walk[leaf];
+              const double db2 = box_box_d2(smin, smax, nd.bmin, nd.bmax);
+              const double rs = std::max(srs, nd.rsoft);
+              push_range(db2 > 0 && db2 >= rs * rs ? L.sub_newton : L.sub_soft, nd.begin, nd.begin + nd.count);
+            }
+            ops.newton(pos, mass, L.sub_newton.data(), static_cast<int>(L.sub_newton.size() / 2), T, s0, s1);
+            ops.soft(sc, L.sub_soft.data(), static_cast<int>(L.sub_soft.size() / 2), T, s0, s1);
           }
-          ops.newton(pos, mass, L.sub_newton.data(), static_cast<int>(L.sub_newton.size() / 2), T, s0, s1);
-          ops.soft(sc, L.sub_soft.data(), static_cast<int>(L.sub_soft.size() / 2), T, s0, s1);
+          for (int t = 0; t < T.n; ++t) {
+            T.ax[t] += T.sax[t];
+            T.ay[t] += T.say[t];
+            T.az[t] += T.saz[t];
+            T.pot[t] += T.spot[t];
+          }
+          (octupole ? ops.octupoles : ops.multipoles)(mom_d, mom_stride_, L.nodes.data(), n_mp, T);
+          for (int t = 0; t < T.n; ++t) {
+            p.acc_grav[T.idx[t]] = Vec3(G * T.ax[t], G * T.ay[t], G * T.az[t]);
+            p.potential[T.idx[t]] = -G * T.pot[t];
+          }
+          n_part += T.n * (n_newton + n_soft - 1);  // the target itself is in the softened list
+          n_node += T.n * static_cast<long long>(n_mp);
         }
-        for (int t = 0; t < T.n; ++t) {
-          T.ax[t] += T.sax[t];
-          T.ay[t] += T.say[t];
-          T.az[t] += T.saz[t];
-          T.pot[t] += T.spot[t];
-        }
-        (octupole ? ops.octupoles : ops.multipoles)(mom_d, mom_stride_, L.nodes.data(), n_mp, T);
-        for (int t = 0; t < T.n; ++t) {
-          p.acc_grav[T.idx[t]] = Vec3(G * T.ax[t], G * T.ay[t], G * T.az[t]);
-          p.potential[T.idx[t]] = -G * T.pot[t];
-        }
-        n_part += T.n * (n_newton + n_soft - 1);  // the target itself is in the softened list
-        n_node += T.n * static_cast<long long>(n_mp);
       }
     }
   }

@@ -19,6 +19,7 @@
 // criteria, the cost and the reproducibility guarantees.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <vector>
 
@@ -130,6 +131,9 @@ class Gravity {
   // only so benchmarks can compare the two measures.
   enum class NodeSize { CellSide, ComCorner };
   void set_node_size(NodeSize n) { node_size_ = n; }
+  // Groups walked together (1..8; gravity.cpp: walk_batch).  Internal, for the tests that
+  // check that every batch size gives the same lists (1 is one walk per group).
+  void set_walk_lanes(int lanes) { walk_lanes_ = std::max(1, std::min(8, lanes)); }
 
  private:
   void compute_moments(const Particles& p, const Octree& tree, const double* eps);
@@ -140,6 +144,7 @@ class Gravity {
   GravitySettings s_;
   double zeta_;
   NodeSize node_size_ = NodeSize::ComCorner;
+  int walk_lanes_ = 8;
   int mom_stride_;                // doubles per node in moments_ (gravity.cpp: layout)
   std::vector<double> moments_;   // per tree node: com, mass, quadrupole (and octupole)
   std::vector<gravity_detail::WalkNode> walk_;
@@ -148,7 +153,8 @@ class Gravity {
   gravity_detail::SoftKernel soft_kernel_;
   std::vector<gravity_detail::Group> groups_;  // target groups of the current call
 
-  std::vector<gravity_detail::Lists> lists_;  // one per thread, reused between calls
+  std::vector<gravity_detail::Lists> lists_;  // one per batch lane and thread, reused between calls
+  std::vector<int> work_groups_;              // the groups computed in the current call
 };
 
 }  // namespace emden

@@ -2,8 +2,8 @@
 // inside its own namespace and (for AVX2 / AVX-512) a `#pragma GCC target` region.  No
 // headers are included here: everything the loops use is compiled for the region's target.
 //
-// Requires from the includer: structs Targets, SoftPairs, SoftContext, SoftKernel,
-// soft_pair_push, soft_pairs_accumulate, and
+// Requires from the includer: structs Targets, SoftPairs, SoftContext, SoftKernel, WalkBatch,
+// soft_pair_push, soft_pairs_accumulate, push_range, kMinMultipole, and
 // EMDEN_SIMD_MAX = the widest vector in doubles (2, 4 or 8) that the region may use.
 //
 // Each target is one SIMD lane and accumulates over the sources in list order with the same
@@ -235,6 +235,100 @@ inline void multipole_block(const double* __restrict mom, int stride, const int*
   vadd_store(T.az + t, az);
   vadd_store(T.pot + t, pot);
 }
+
+// ---- The tree walk of up to 8 target groups at once, one lane per group.
+//
+// Neighbouring groups open nearly the same nodes, so one depth-first pass serves them all:
+// at each node every lane still inside the subtree evaluates its group's test (Gravity::
+// compute's scalar criteria, the same IEEE operations in the same order, so each lane's
+// outcome is bitwise the scalar walk's), appends the node to its lists as that walk would,
+// and the pass descends with the lanes that open it (a stack restores the others at the
+// subtree's end).  Each group's lists are therefore exactly, and in the same order, those of
+// its own walk; the tests cost one vector evaluation per node instead of one per group.
+typedef double vwalk __attribute__((vector_size(64)));
+typedef long long vwalk_mask __attribute__((vector_size(64)));
+#if EMDEN_SIMD_MAX == 8
+#define EMDEN_WALK_BITS(m) static_cast<unsigned>(_mm512_cmpneq_epi64_mask((__m512i)(m), _mm512_setzero_si512()))
+#else
+#define EMDEN_WALK_BITS(m) walk_bits_of(m)
+inline unsigned walk_bits_of(const vwalk_mask& m) {
+  unsigned b = 0;
+  for (int l = 0; l < 8; ++l) b |= (m[l] != 0 ? 1u : 0u) << l;
+  return b;
+}
+#endif
+
+__attribute__((noinline)) void walk_batch(const gravity_detail::WalkNode* walk, int nnodes, const WalkBatch& B,
+                                          double theta2, gravity_detail::Lists* L) {
+  static_assert(WalkBatch::kLanes == 8, "one 8-lane vector per batch");
+  using gravity_detail::WalkNode;
+  vwalk gmin[3], gmax[3], grs, rb, th2, zero;
+  for (int k = 0; k < 3; ++k) {
+    __builtin_memcpy(&gmin[k], B.gmin[k], sizeof(vwalk));
+    __builtin_memcpy(&gmax[k], B.gmax[k], sizeof(vwalk));
+  }
+  __builtin_memcpy(&grs, B.grs, sizeof grs);
+  __builtin_memcpy(&rb, B.rel_bound, sizeof rb);
+  vwalk use_rel_v;
+  __builtin_memcpy(&use_rel_v, B.use_rel, sizeof use_rel_v);
+  for (int l = 0; l < 8; ++l) th2[l] = theta2, zero[l] = 0.0;
+  const vwalk_mask use_rel = use_rel_v != zero;
+  struct Frame {
+    int end;
+    unsigned mask;
+  };
+  Frame stack[64];  // one frame per level at most (keys of 63 bits: 21 levels)
+  int sp = 0;
+  unsigned mask = B.live;
+  int i = 0;
+  while (i < nnodes) {
+    while (sp > 0 && i >= stack[sp - 1].end) mask = stack[--sp].mask;
+    const WalkNode& nd = walk[i];
+    if (nd.flags & WalkNode::kMassless) {  // contributes nothing
+      i = nd.next;
+      continue;
+    }
+    // box_box_d2(group, node) and point_box_d2(node com, group), lane by lane
+    vwalk db2 = zero, d2 = zero;
+    for (int k = 0; k < 3; ++k) {
+      vwalk bl, bh, c;
+      for (int l = 0; l < 8; ++l) bl[l] = nd.bmin[k], bh[l] = nd.bmax[k], c[l] = nd.com[k];
+      const vwalk a = bl - gmax[k], b = gmin[k] - bh;
+      const vwalk m1 = a < b ? b : a;         // std::max(a, b)
+      const vwalk g = zero < m1 ? m1 : zero;  // std::max(0.0, m1)
+      db2 = db2 + g * g;
+      const vwalk a2 = gmin[k] - c, b2 = c - gmax[k];
+      const vwalk m2 = a2 < b2 ? b2 : a2;
+      const vwalk g2 = zero < m2 ? m2 : zero;
+      d2 = d2 + g2 * g2;
+    }
+    vwalk rsn, l2, gml2;
+    for (int l = 0; l < 8; ++l) rsn[l] = nd.rsoft, l2[l] = nd.l2, gml2[l] = nd.gml2;
+    const vwalk rs = grs < rsn ? rsn : grs;  // std::max(grs, rsoft)
+    const vwalk_mask newt_m = (db2 > zero) & (db2 >= rs * rs);
+    const vwalk_mask acc_m = use_rel ? (gml2 <= rb * d2 * d2) : (l2 < th2 * d2);
+    const unsigned newt = EMDEN_WALK_BITS(newt_m) & mask;
+    const unsigned acc = EMDEN_WALK_BITS(acc_m);
+    const bool leaf = nd.flags & WalkNode::kLeaf;
+    const unsigned as_node = nd.count > kMinMultipole ? newt & acc : 0u;
+    const unsigned as_newton = newt & ~as_node & (leaf ? ~0u : acc);
+    const unsigned as_soft = leaf ? mask & ~newt : 0u;
+    const unsigned open = mask & ~(as_node | as_newton | as_soft);
+    for (unsigned b = as_node; b; b &= b - 1) L[__builtin_ctz(b)].nodes.push_back(i);
+    for (unsigned b = as_newton; b; b &= b - 1) push_range(L[__builtin_ctz(b)].newton, nd.begin, nd.begin + nd.count);
+    for (unsigned b = as_soft; b; b &= b - 1) L[__builtin_ctz(b)].soft_leaves.push_back(i);
+    if (!open) {
+      i = nd.next;
+    } else {
+      if (open != mask) {
+        stack[sp++] = Frame{nd.next, mask};
+        mask = open;
+      }
+      ++i;
+    }
+  }
+}
+#undef EMDEN_WALK_BITS
 
 // Cover targets [t, n) with blocks: full blocks of the widest vector, then the narrowest
 // vector that holds the rest (lanes past T.n are padding, copies of the last target, and

@@ -541,6 +541,51 @@ TEST(Gravity, BitwiseIdenticalForEverySimdPath) {
   }
 }
 
+TEST(Gravity, BatchedWalkGivesEveryGroupTheListsOfItsOwnWalk) {
+  // Groups walked 8 (or 3) at a time, one SIMD lane each, against one walk per group: the
+  // same bits on every SIMD path, for every particle, for all and for an active subset,
+  // within a work range, and with lanes of a batch on different criteria (a group with a
+  // zero |a_old| uses the geometric test, its neighbours the relative one).
+  const Kernel K("cubic");
+  Particles base = plummer(5000, 5, 0.1, 0.8, 91);
+  Octree tree;
+  tree.build(base, Box{}, K.support());
+  std::vector<unsigned char> active(base.size());
+  for (std::size_t i = 0; i < base.size(); ++i) active[i] = (i % 7 == 0) || (i > 2000 && i < 2600);
+  const int saved = simd::level();
+  int compared = 0;
+  for (int order : {2, 3}) {
+    GravitySettings s;
+    s.order = order;
+    for (int level = 0; level <= simd::max_level(); ++level) {
+      simd::set_level(level);
+      for (int variant = 0; variant < 3; ++variant) {
+        const unsigned char* act = variant == 1 ? active.data() : nullptr;
+        WorkRange range;
+        if (variant == 2) range.begin = 1000, range.end = 4000;  // (not group starts: fine here)
+        std::vector<Particles> out;
+        for (int lanes : {1, 3, 8}) {
+          Particles p = base;
+          Gravity g(K, s);
+          g.set_walk_lanes(lanes);
+          g.compute(p, tree);
+          for (std::size_t i = 0; i < p.size(); i += 97) p.acc_grav[i] = Vec3();  // geometric groups
+          g.compute(p, tree, act, range);
+          out.push_back(p);
+        }
+        for (std::size_t k = 1; k < out.size(); ++k) {
+          EXPECT_EQ(0, std::memcmp(out[0].acc_grav.data(), out[k].acc_grav.data(), base.size() * sizeof(Vec3)))
+              << "order " << order << " level " << level << " variant " << variant << " batch " << k;
+          EXPECT_EQ(0, std::memcmp(out[0].potential.data(), out[k].potential.data(), base.size() * sizeof(double)));
+          ++compared;
+        }
+      }
+    }
+  }
+  simd::set_level(saved);
+  std::printf("  batched walks compared with one walk per group: %d\n", compared);
+}
+
 // ---------------------------------------------------------------- settings and errors
 
 TEST(Gravity, PeriodicBoxIsRejected) {
