@@ -232,8 +232,10 @@ __attribute__((noinline)) void soft_pairs_accumulate(const SoftContext& c, Targe
 }  // namespace
 
 // ---- SIMD application loops, one copy per instruction set.  Identical results need
-// identical operations in every copy: no fused multiply-add contraction (GCC contracts by
-// default even in ISO C++ mode once FMA is available, as it is with AVX-512).
+// identical operations in every copy: no fused multiply-add contraction by the compiler
+// (GCC contracts by default even in ISO C++ mode once FMA is available, as it is with
+// AVX-512); where a loop fuses (the octupole nodes), it says so with vfma, one correctly
+// rounded operation in every copy.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC push_options
 #pragma GCC optimize("fp-contract=off")
@@ -249,7 +251,7 @@ namespace gravity_simd_base {
 
 #if EMDEN_MULTI_ISA
 #pragma GCC push_options
-#pragma GCC target("avx2")
+#pragma GCC target("avx2,fma")
 #pragma GCC optimize("fp-contract=off")
 namespace gravity_simd_avx2 {
 #define EMDEN_SIMD_MAX 4
@@ -258,7 +260,7 @@ namespace gravity_simd_avx2 {
 }  // namespace gravity_simd_avx2
 #pragma GCC pop_options
 #pragma GCC push_options
-#pragma GCC target("avx512f")
+#pragma GCC target("avx512f,fma")
 #pragma GCC optimize("fp-contract=off")
 namespace gravity_simd_avx512 {
 #define EMDEN_SIMD_MAX 8

@@ -222,7 +222,7 @@ namespace hydro_simd_base {
 #pragma GCC pop_options
 #if EMDEN_MULTI_ISA
 #pragma GCC push_options
-#pragma GCC target("avx2")
+#pragma GCC target("avx2,fma")
 #pragma GCC optimize("fp-contract=off")
 namespace hydro_simd_avx2 {
 #define EMDEN_SIMD_MAX 4
@@ -231,7 +231,7 @@ namespace hydro_simd_avx2 {
 }  // namespace hydro_simd_avx2
 #pragma GCC pop_options
 #pragma GCC push_options
-#pragma GCC target("avx512f")
+#pragma GCC target("avx512f,fma")
 #pragma GCC optimize("fp-contract=off")
 namespace hydro_simd_avx512 {
 #define EMDEN_SIMD_MAX 8

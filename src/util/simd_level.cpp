@@ -10,7 +10,7 @@ int detect() {
 #if EMDEN_MULTI_ISA
   __builtin_cpu_init();
   if (__builtin_cpu_supports("avx512f")) return 2;
-  if (__builtin_cpu_supports("avx2")) return 1;
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return 1;  // (the octupole loop fuses)
 #endif
   return 0;
 }

@@ -3,7 +3,7 @@
 // sph/hydro_simd.inc), so that every function here is compiled for that region's target.
 //
 // Requires: EMDEN_SIMD_MAX = the widest vector in doubles (2, 4 or 8) the region may use.
-// vd2 / vd4 / vd8: 2, 4, 8 doubles; vload / vstore / vadd_store, vset (broadcast), vsqrt,
+// vd2 / vd4 / vd8: 2, 4, 8 doubles; vload / vstore / vadd_store, vset (broadcast), vsqrt, vfma,
 // mask_bits (lane bits of a comparison), vlanes<V>.
 
 typedef double vd2 __attribute__((vector_size(16)));
@@ -25,6 +25,19 @@ inline vd4 vsqrt(vd4 v) { return (vd4)_mm256_sqrt_pd((__m256d)v); }
 #if EMDEN_SIMD_MAX >= 8
 // (maskz: GCC 12's _mm512_sqrt_pd trips -Wmaybe-uninitialized on its undefined source)
 inline vd8 vsqrt(vd8 v) { return (vd8)_mm512_maskz_sqrt_pd(0xFF, (__m512d)v); }
+#endif
+
+// Fused multiply-add a * b + c, rounded once (IEEE 754 fusedMultiplyAdd): the same bits
+// from the FMA instructions of the AVX2 and AVX-512 copies and from the correctly rounded
+// library fma of the SSE2 copy (slow there, but only CPUs without FMA run that copy).
+#if EMDEN_SIMD_MAX >= 4
+inline vd2 vfma(vd2 a, vd2 b, vd2 c) { return (vd2)_mm_fmadd_pd((__m128d)a, (__m128d)b, (__m128d)c); }
+inline vd4 vfma(vd4 a, vd4 b, vd4 c) { return (vd4)_mm256_fmadd_pd((__m256d)a, (__m256d)b, (__m256d)c); }
+#else
+inline vd2 vfma(vd2 a, vd2 b, vd2 c) { return vd2{__builtin_fma(a[0], b[0], c[0]), __builtin_fma(a[1], b[1], c[1])}; }
+#endif
+#if EMDEN_SIMD_MAX >= 8
+inline vd8 vfma(vd8 a, vd8 b, vd8 c) { return (vd8)_mm512_fmadd_pd((__m512d)a, (__m512d)b, (__m512d)c); }
 #endif
 
 template <class V>
