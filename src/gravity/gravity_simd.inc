@@ -271,34 +271,21 @@ inline void octupole_block(const double* __restrict mom, int stride, const int* 
 // and the pass descends with the lanes that open it (a stack restores the others at the
 // subtree's end).  Each group's lists are therefore exactly, and in the same order, those of
 // its own walk; the tests cost one vector evaluation per node instead of one per group.
-typedef double vwalk __attribute__((vector_size(64)));
-typedef long long vwalk_mask __attribute__((vector_size(64)));
-#if EMDEN_SIMD_MAX == 8
-#define EMDEN_WALK_BITS(m) static_cast<unsigned>(_mm512_cmpneq_epi64_mask((__m512i)(m), _mm512_setzero_si512()))
-#else
-#define EMDEN_WALK_BITS(m) walk_bits_of(m)
-inline unsigned walk_bits_of(const vwalk_mask& m) {
-  unsigned b = 0;
-  for (int l = 0; l < 8; ++l) b |= (m[l] != 0 ? 1u : 0u) << l;
-  return b;
-}
-#endif
-
 __attribute__((noinline)) void walk_batch(const gravity_detail::WalkNode* walk, int nnodes, const WalkBatch& B,
                                           double theta2, gravity_detail::Lists* L) {
   static_assert(WalkBatch::kLanes == 8, "one 8-lane vector per batch");
   using gravity_detail::WalkNode;
-  vwalk gmin[3], gmax[3], grs, rb, th2, zero;
+  vd8l gmin[3], gmax[3], grs, rb, th2, zero;
   for (int k = 0; k < 3; ++k) {
-    __builtin_memcpy(&gmin[k], B.gmin[k], sizeof(vwalk));
-    __builtin_memcpy(&gmax[k], B.gmax[k], sizeof(vwalk));
+    __builtin_memcpy(&gmin[k], B.gmin[k], sizeof(vd8l));
+    __builtin_memcpy(&gmax[k], B.gmax[k], sizeof(vd8l));
   }
   __builtin_memcpy(&grs, B.grs, sizeof grs);
   __builtin_memcpy(&rb, B.rel_bound, sizeof rb);
-  vwalk use_rel_v;
+  vd8l use_rel_v;
   __builtin_memcpy(&use_rel_v, B.use_rel, sizeof use_rel_v);
   for (int l = 0; l < 8; ++l) th2[l] = theta2, zero[l] = 0.0;
-  const vwalk_mask use_rel = use_rel_v != zero;
+  const vm8l use_rel = use_rel_v != zero;
   struct Frame {
     int end;
     unsigned mask;
@@ -315,26 +302,26 @@ __attribute__((noinline)) void walk_batch(const gravity_detail::WalkNode* walk, 
       continue;
     }
     // box_box_d2(group, node) and point_box_d2(node com, group), lane by lane
-    vwalk db2 = zero, d2 = zero;
+    vd8l db2 = zero, d2 = zero;
     for (int k = 0; k < 3; ++k) {
-      vwalk bl, bh, c;
+      vd8l bl, bh, c;
       for (int l = 0; l < 8; ++l) bl[l] = nd.bmin[k], bh[l] = nd.bmax[k], c[l] = nd.com[k];
-      const vwalk a = bl - gmax[k], b = gmin[k] - bh;
-      const vwalk m1 = a < b ? b : a;         // std::max(a, b)
-      const vwalk g = zero < m1 ? m1 : zero;  // std::max(0.0, m1)
+      const vd8l a = bl - gmax[k], b = gmin[k] - bh;
+      const vd8l m1 = a < b ? b : a;         // std::max(a, b)
+      const vd8l g = zero < m1 ? m1 : zero;  // std::max(0.0, m1)
       db2 = db2 + g * g;
-      const vwalk a2 = gmin[k] - c, b2 = c - gmax[k];
-      const vwalk m2 = a2 < b2 ? b2 : a2;
-      const vwalk g2 = zero < m2 ? m2 : zero;
+      const vd8l a2 = gmin[k] - c, b2 = c - gmax[k];
+      const vd8l m2 = a2 < b2 ? b2 : a2;
+      const vd8l g2 = zero < m2 ? m2 : zero;
       d2 = d2 + g2 * g2;
     }
-    vwalk rsn, l2, gml2;
+    vd8l rsn, l2, gml2;
     for (int l = 0; l < 8; ++l) rsn[l] = nd.rsoft, l2[l] = nd.l2, gml2[l] = nd.gml2;
-    const vwalk rs = grs < rsn ? rsn : grs;  // std::max(grs, rsoft)
-    const vwalk_mask newt_m = (db2 > zero) & (db2 >= rs * rs);
-    const vwalk_mask acc_m = use_rel ? (gml2 <= rb * d2 * d2) : (l2 < th2 * d2);
-    const unsigned newt = EMDEN_WALK_BITS(newt_m) & mask;
-    const unsigned acc = EMDEN_WALK_BITS(acc_m);
+    const vd8l rs = grs < rsn ? rsn : grs;  // std::max(grs, rsoft)
+    const vm8l newt_m = (db2 > zero) & (db2 >= rs * rs);
+    const vm8l acc_m = use_rel ? (gml2 <= rb * d2 * d2) : (l2 < th2 * d2);
+    const unsigned newt = lane_bits8(newt_m) & mask;
+    const unsigned acc = lane_bits8(acc_m);
     const bool leaf = nd.flags & WalkNode::kLeaf;
     const unsigned as_node = nd.count > kMinMultipole ? newt & acc : 0u;
     const unsigned as_newton = newt & ~as_node & (leaf ? ~0u : acc);
@@ -354,7 +341,6 @@ __attribute__((noinline)) void walk_batch(const gravity_detail::WalkNode* walk, 
     }
   }
 }
-#undef EMDEN_WALK_BITS
 
 // Cover targets [t, n) with blocks: full blocks of the widest vector, then the narrowest
 // vector that holds the rest (lanes past T.n are padding, copies of the last target, and

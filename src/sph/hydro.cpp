@@ -120,6 +120,27 @@ inline void store_separation(const CandidateBlock& b, int k, const Vec3& xi, con
   r2[t] = x * x + y * y + z * z;
 }
 
+// Groups searched together by one candidate walk (Octree::candidates_batch): the same
+// candidate lists, the walk ~1.4x cheaper on the collapsed Evrard sphere (perf: 6.5% of the
+// run -> 4.6%; it is then bound by its chain of dependent node loads).
+constexpr int kBatch = CandidateBatch::kLanes;
+
+// The octree groups with work in this call, in order (indices into tree.groups()): those of
+// this rank's range with an active particle (every particle: act null).
+std::vector<int> work_groups(const Octree& tree, const ActiveSet* act, const WorkRange& range) {
+  std::vector<int> work;
+  const std::vector<int>& groups = tree.groups();
+  work.reserve(groups.size());
+  for (int gi = 0; gi < static_cast<int>(groups.size()); ++gi) {
+    const TreeNode& g = tree.nodes()[groups[gi]];
+    if (!range.has(static_cast<std::size_t>(g.begin))) continue;  // another rank's group
+    bool any = !act;
+    for (int i = g.begin; i < g.begin + g.count && !any; ++i) any = act->active[i];
+    if (any) work.push_back(gi);
+  }
+  return work;
+}
+
 // Bounding box of a group's active particles (block steps: the candidate search need not
 // cover the inactive ones).
 inline void active_bounds(const Particles& p, const ActiveSet& act, const TreeNode& group, Vec3& lo, Vec3& hi) {
@@ -263,7 +284,6 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   const double zeta = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
-  const int ngroups = static_cast<int>(groups.size());
   std::int64_t total_iter = 0, total_bisect = 0, total_neigh = 0, total_unconv = 0, total_solved = 0;
   int max_iter = 0;
   const int max_evals = std::max(1, s_.h_max_iterations);
@@ -275,161 +295,184 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   const NearSelectFn select_near = ops.select(false, box.periodic);
   const Image image_of(box);
 
+  const std::vector<int> work = work_groups(tree, act, range);
+  const int nbatches = (static_cast<int>(work.size()) + kBatch - 1) / kBatch;
+
 #pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh, total_unconv, total_solved) \
     reduction(max : max_iter)
   {
     std::vector<int> my_unconverged;
-    std::vector<int> group_cand, own_cand;
+    std::vector<int> own_cand;
+    std::vector<int> lane_cand[kBatch];
+    for (auto& c : lane_cand) c.reserve(1024);
+    double lane_r[kBatch];
     CandidateBlock group_block, own_block;
     NearList near;
-    group_cand.reserve(1024);
-#pragma omp for schedule(dynamic, 4)
-    for (int gi = 0; gi < ngroups; ++gi) {
-      const TreeNode& group = tree.nodes()[groups[gi]];
-      if (!range.has(static_cast<std::size_t>(group.begin))) continue;  // another rank's group
-      const GroupClock clock(range, act ? act->active : nullptr, group.begin, group.begin + group.count);
-      double group_r = 0.0;
-      if (!act) {
-        // First guess: the previous h advanced with the continuity equation, dh/dt = h div v / 3.
-        for (int i = group.begin; i < group.begin + group.count; ++i) {
-          if (dt_prev > 0 && p.h[i] > 0)
-            p.h[i] *= std::min(1.25, std::max(0.8, 1.0 + dt_prev * p.divv[i] / 3.0));
+#pragma omp for schedule(dynamic)
+    for (int bi = 0; bi < nbatches; ++bi) {
+      // kBatch consecutive groups, their candidates from one walk (Octree::candidates_batch);
+      // the groups between two of them have no particle to solve here.
+      const int w0 = bi * kBatch, w1 = std::min(static_cast<int>(work.size()), w0 + kBatch);
+      const GroupClock clock(range, act ? act->active : nullptr, tree.nodes()[groups[work[w0]]].begin,
+                             tree.nodes()[groups[work[w1 - 1]]].begin + tree.nodes()[groups[work[w1 - 1]]].count);
+      CandidateBatch batch;
+      for (int l = 0; l < kBatch; ++l) {
+        lane_cand[l].clear();
+        lane_r[l] = 0.0;
+        if (w0 + l >= w1) continue;
+        const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
+        double group_r = 0.0;
+        if (!act) {
+          // First guess: the previous h advanced with the continuity equation, dh/dt = h div v / 3.
+          for (int i = group.begin; i < group.begin + group.count; ++i) {
+            if (dt_prev > 0 && p.h[i] > 0)
+              p.h[i] *= std::min(1.25, std::max(0.8, 1.0 + dt_prev * p.divv[i] / 3.0));
+          }
+          for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, zeta * p.h[i]);
+        } else {  // block steps: h was predicted with the drift; only active particles count
+          for (int i = group.begin; i < group.begin + group.count; ++i)
+            if (act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
+          if (group_r == 0.0) continue;  // no active particle with an h in this group
         }
-        for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, zeta * p.h[i]);
-      } else {  // block steps: h was predicted with the drift; only active particles count
-        for (int i = group.begin; i < group.begin + group.count; ++i)
-          if (act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
-        if (group_r == 0.0) continue;  // no active particle in this group
+        Vec3 gmin = group.bmin, gmax = group.bmax;
+        if (act) active_bounds(p, *act, group, gmin, gmax);
+        // Margin so that most h updates stay inside the candidate radius.
+        group_r *= 1.2;
+        lane_r[l] = group_r;
+        for (int k = 0; k < 3; ++k) batch.gmin[k][l] = gmin[k], batch.gmax[k][l] = gmax[k];
+        batch.radius[l] = group_r;
+        batch.live |= 1u << l;
       }
-      Vec3 gmin = group.bmin, gmax = group.bmax;
-      if (act) active_bounds(p, *act, group, gmin, gmax);
-      // Margin so that most h updates stay inside the candidate radius.
-      group_r *= 1.2;
-      group_cand.clear();
-      tree.candidates(gmin, gmax, group_r, false, group_cand);
-      group_block.fill(group_cand, p);
+      tree.candidates_batch(batch, false, lane_cand);
 
-      for (int i = group.begin; i < group.begin + group.count; ++i) {
-        if (act && !act->active[i]) continue;
-        ++total_solved;
-        const Vec3 xi = p.pos[i];
-        const double mi = p.mass[i];
-        double near_r = 0.0;
-        // Particles within `radius` of i, with their separations, from a candidate block
-        // (kept in candidate order; the compaction is branch-free).
-        auto gather = [&](double radius, CandidateBlock& block) {
-          const double r2max = radius * radius;
-          near.reserve(block.n);
-          const int m = select_near(block, nullptr, xi, image_of, r2max, -1, near.j.data());
-          for (int t = 0; t < m; ++t) {
-            const int k = near.j[t];
-            store_separation(block, k, xi, image_of, t, near.dx.data(), near.dy.data(), near.dz.data(), near.r2.data());
-            near.j[t] = block.index[k];
-          }
-          for (int k = 0; k < m; ++k) {
-            const int j = near.j[k];
-            near.m[k] = p.mass[j];
-            near.gm[k] = j == i ? 0.0 : p.mass[j];
-            near.vx[k] = p.vel[j].x;
-            near.vy[k] = p.vel[j].y;
-            near.vz[k] = p.vel[j].z;
-          }
-          for (int k = m; k < m + kPad; ++k) {  // padding: beyond every support, no mass
-            near.dx[k] = near.dy[k] = near.dz[k] = 0.0;
-            near.vx[k] = near.vy[k] = near.vz[k] = 0.0;
-            near.m[k] = near.gm[k] = 0.0;
-            near.r2[k] = 4.0 * r2max + 1.0;
-          }
-          near.n = m;
-          near_r = radius;
-        };
-        auto cover = [&](double h) {
-          if (zeta * h <= near_r) return;
-          const double want = 1.2 * zeta * h;
-          if (want <= group_r) {
-            gather(want, group_block);
-          } else {  // h grew past the group's candidates: walk again for this particle
-            own_cand.clear();
-            tree.candidates(xi, xi, 1.25 * zeta * h, false, own_cand);
-            own_block.fill(own_cand, p);
-            gather(1.25 * zeta * h, own_block);
-          }
-        };
-        // All sums of particle i at trial h: density and dh-derivative for the solve, and
-        // (so that a converged first iteration needs no second pass) div v, curl v and the
-        // gravity grad-h sum.
-        const Vec3 vi = p.vel[i];
-        auto sums_at = [&](double h) {
-          cover(h);
-          return sums_fn(polys_, near, vi, h);
-        };
+      for (int l = 0; l < kBatch; ++l) {
+        if (!(batch.live >> l & 1u)) continue;
+        const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
+        const double group_r = lane_r[l];
+        group_block.fill(lane_cand[l], p);
 
-        // Newton-Raphson on f(h) = rho_sum(h) - m (hfact/h)^3, safeguarded by a bracket
-        // [lo, hi] that every evaluation tightens: f < 0 means h is too small.  When Newton
-        // leaves the bracket (or is slow) the step bisects.  At most h_max_iterations
-        // evaluations: a particle not converged by then is counted in DensityStats.
-        // The sums of the last evaluated h are kept: it is within the tolerance of the root.
-        double h = p.h[i] > 0 ? p.h[i] : 0.1;
-        double lo = 0.0, hi_b = std::numeric_limits<double>::infinity();
-        bool bisected = false, done = false;
-        int it = 0;
-        DensitySums s;
-        for (;; ++it) {
-          s = sums_at(h);
-          const double rho_h = mi * std::pow(s_.hfact / h, 3);
-          const double f = s.rho - rho_h;
-          const double df = s.drho_dh + 3.0 * rho_h / h;
-          if (f < 0) lo = std::max(lo, h); else hi_b = std::min(hi_b, h);
-          // Newton's step if it stays in the bracket.  Not bracketed yet (the first steps
-          // from a poor guess), also the fixed-point step h = hfact (m/rho(h))^(1/3) within a
-          // factor 4, whichever goes further (from h 100x too small Newton alone grows h by
-          // only 4/3 per step); bracketed and Newton outside it, bisection.
-          const bool bracketed = std::isfinite(hi_b) && lo > 0;
-          const double h_fp = s.rho > 0 ? s_.hfact * std::cbrt(mi / s.rho) : 4.0 * h;
-          double h_new = df > 0 ? h - f / df : -1.0;
-          const bool newton_in = h_new > lo && h_new < hi_b;
-          if (!bracketed) {
-            const double fp = f < 0 ? std::min(4.0 * h, std::max(1.26 * h, h_fp))
-                                    : std::max(0.25 * h, std::min(0.79 * h, h_fp));
-            if (!newton_in) h_new = fp;
-            else h_new = f < 0 ? std::max(h_new, std::min(4.0 * h, h_fp)) : std::min(h_new, std::max(0.25 * h, h_fp));
-          } else if (!newton_in) {
-            bisected = bisected || it >= 1;
-            h_new = 0.5 * (lo + hi_b);
+        for (int i = group.begin; i < group.begin + group.count; ++i) {
+          if (act && !act->active[i]) continue;
+          ++total_solved;
+          const Vec3 xi = p.pos[i];
+          const double mi = p.mass[i];
+          double near_r = 0.0;
+          // Particles within `radius` of i, with their separations, from a candidate block
+          // (kept in candidate order; the compaction is branch-free).
+          auto gather = [&](double radius, CandidateBlock& block) {
+            const double r2max = radius * radius;
+            near.reserve(block.n);
+            const int m = select_near(block, nullptr, xi, image_of, r2max, -1, near.j.data());
+            for (int t = 0; t < m; ++t) {
+              const int k = near.j[t];
+              store_separation(block, k, xi, image_of, t, near.dx.data(), near.dy.data(), near.dz.data(), near.r2.data());
+              near.j[t] = block.index[k];
+            }
+            for (int k = 0; k < m; ++k) {
+              const int j = near.j[k];
+              near.m[k] = p.mass[j];
+              near.gm[k] = j == i ? 0.0 : p.mass[j];
+              near.vx[k] = p.vel[j].x;
+              near.vy[k] = p.vel[j].y;
+              near.vz[k] = p.vel[j].z;
+            }
+            for (int k = m; k < m + kPad; ++k) {  // padding: beyond every support, no mass
+              near.dx[k] = near.dy[k] = near.dz[k] = 0.0;
+              near.vx[k] = near.vy[k] = near.vz[k] = 0.0;
+              near.m[k] = near.gm[k] = 0.0;
+              near.r2[k] = 4.0 * r2max + 1.0;
+            }
+            near.n = m;
+            near_r = radius;
+          };
+          auto cover = [&](double h) {
+            if (zeta * h <= near_r) return;
+            const double want = 1.2 * zeta * h;
+            if (want <= group_r) {
+              gather(want, group_block);
+            } else {  // h grew past the group's candidates: walk again for this particle
+              own_cand.clear();
+              tree.candidates(xi, xi, 1.25 * zeta * h, false, own_cand);
+              own_block.fill(own_cand, p);
+              gather(1.25 * zeta * h, own_block);
+            }
+          };
+          // All sums of particle i at trial h: density and dh-derivative for the solve, and
+          // (so that a converged first iteration needs no second pass) div v, curl v and the
+          // gravity grad-h sum.
+          const Vec3 vi = p.vel[i];
+          auto sums_at = [&](double h) {
+            cover(h);
+            return sums_fn(polys_, near, vi, h);
+          };
+
+          // Newton-Raphson on f(h) = rho_sum(h) - m (hfact/h)^3, safeguarded by a bracket
+          // [lo, hi] that every evaluation tightens: f < 0 means h is too small.  When Newton
+          // leaves the bracket (or is slow) the step bisects.  At most h_max_iterations
+          // evaluations: a particle not converged by then is counted in DensityStats.
+          // The sums of the last evaluated h are kept: it is within the tolerance of the root.
+          double h = p.h[i] > 0 ? p.h[i] : 0.1;
+          double lo = 0.0, hi_b = std::numeric_limits<double>::infinity();
+          bool bisected = false, done = false;
+          int it = 0;
+          DensitySums s;
+          for (;; ++it) {
+            s = sums_at(h);
+            const double rho_h = mi * std::pow(s_.hfact / h, 3);
+            const double f = s.rho - rho_h;
+            const double df = s.drho_dh + 3.0 * rho_h / h;
+            if (f < 0) lo = std::max(lo, h); else hi_b = std::min(hi_b, h);
+            // Newton's step if it stays in the bracket.  Not bracketed yet (the first steps
+            // from a poor guess), also the fixed-point step h = hfact (m/rho(h))^(1/3) within a
+            // factor 4, whichever goes further (from h 100x too small Newton alone grows h by
+            // only 4/3 per step); bracketed and Newton outside it, bisection.
+            const bool bracketed = std::isfinite(hi_b) && lo > 0;
+            const double h_fp = s.rho > 0 ? s_.hfact * std::cbrt(mi / s.rho) : 4.0 * h;
+            double h_new = df > 0 ? h - f / df : -1.0;
+            const bool newton_in = h_new > lo && h_new < hi_b;
+            if (!bracketed) {
+              const double fp = f < 0 ? std::min(4.0 * h, std::max(1.26 * h, h_fp))
+                                      : std::max(0.25 * h, std::min(0.79 * h, h_fp));
+              if (!newton_in) h_new = fp;
+              else h_new = f < 0 ? std::max(h_new, std::min(4.0 * h, h_fp)) : std::min(h_new, std::max(0.25 * h, h_fp));
+            } else if (!newton_in) {
+              bisected = bisected || it >= 1;
+              h_new = 0.5 * (lo + hi_b);
+            }
+            done = std::abs(h_new - h) < s_.h_tolerance * h ||
+                   (std::isfinite(hi_b) && hi_b - lo < s_.h_tolerance * h);
+            if (done || it + 1 >= max_evals) break;
+            h = h_new;
           }
-          done = std::abs(h_new - h) < s_.h_tolerance * h ||
-                 (std::isfinite(hi_b) && hi_b - lo < s_.h_tolerance * h);
-          if (done || it + 1 >= max_evals) break;
-          h = h_new;
+          total_iter += it + 1;
+          max_iter = std::max(max_iter, it + 1);
+          if (bisected) ++total_bisect;
+          if (!done) {
+            ++total_unconv;
+            my_unconverged.push_back(i);
+          }
+
+          const double hinv = 1.0 / h;
+          const double rho = s.rho, drho_dh = s.drho_dh, dphidh = s.dphidh, divv = s.divv;
+          const Vec3 curl = s.curl;
+          const int nn = s.n;
+          const double omega = 1.0 + h / (3.0 * rho) * drho_dh;
+          const double old_divv = p.divv[i];
+          p.h[i] = h;
+          p.rho[i] = rho;
+          p.omega[i] = omega;
+          p.divv[i] = -divv / (omega * rho);
+          p.curlv[i] = norm(curl) / (omega * rho);
+          const double dt_own = act ? act->dt[i] : dt_prev;
+          p.ddivv_dt[i] = dt_own > 0 ? (p.divv[i] - old_divv) / dt_own : 0.0;
+          p.nneigh[i] = nn;
+          // zeta_i = dh/drho sum_j m_j dphi_ij/dh,  dh/drho = -h/(3 rho),  dphi/dh = G dphi_dh(q)/h^2
+          p.zeta[i] = s_.gravity_grad_h ? -h / (3.0 * rho) * s_.G * dphidh * hinv * hinv : 0.0;
+          p.u[i] = eos_.internal_energy(rho, p.u[i]);
+          p.pressure[i] = eos_.pressure(rho, p.u[i]);
+          p.cs[i] = eos_.sound_speed(rho, p.u[i]);
+          total_neigh += nn;
         }
-        total_iter += it + 1;
-        max_iter = std::max(max_iter, it + 1);
-        if (bisected) ++total_bisect;
-        if (!done) {
-          ++total_unconv;
-          my_unconverged.push_back(i);
-        }
-
-        const double hinv = 1.0 / h;
-        const double rho = s.rho, drho_dh = s.drho_dh, dphidh = s.dphidh, divv = s.divv;
-        const Vec3 curl = s.curl;
-        const int nn = s.n;
-        const double omega = 1.0 + h / (3.0 * rho) * drho_dh;
-        const double old_divv = p.divv[i];
-        p.h[i] = h;
-        p.rho[i] = rho;
-        p.omega[i] = omega;
-        p.divv[i] = -divv / (omega * rho);
-        p.curlv[i] = norm(curl) / (omega * rho);
-        const double dt_own = act ? act->dt[i] : dt_prev;
-        p.ddivv_dt[i] = dt_own > 0 ? (p.divv[i] - old_divv) / dt_own : 0.0;
-        p.nneigh[i] = nn;
-        // zeta_i = dh/drho sum_j m_j dphi_ij/dh,  dh/drho = -h/(3 rho),  dphi/dh = G dphi_dh(q)/h^2
-        p.zeta[i] = s_.gravity_grad_h ? -h / (3.0 * rho) * s_.G * dphidh * hinv * hinv : 0.0;
-        p.u[i] = eos_.internal_energy(rho, p.u[i]);
-        p.pressure[i] = eos_.pressure(rho, p.u[i]);
-        p.cs[i] = eos_.sound_speed(rho, p.u[i]);
-        total_neigh += nn;
       }
     }
     if (!my_unconverged.empty()) {
@@ -467,7 +510,6 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
   const double zeta = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
-  const int ngroups = static_cast<int>(groups.size());
   const bool evolve_u = eos_.evolves_u();
   const int n = static_cast<int>(p.size());
   std::vector<ForceRecord>& rec = records_;
@@ -481,6 +523,8 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
   const ForceTermsFn terms_fn = ops.forces(shape_id(polys_));
   const NearSelectFn select_pairs = ops.select(true, box.periodic);
   const Image image_of(box);
+  const std::vector<int> work = work_groups(tree, act, range);
+  const int nbatches = (static_cast<int>(work.size()) + kBatch - 1) / kBatch;
 
 #pragma omp parallel
   {
@@ -500,99 +544,114 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
       r.zeta_om = p.zeta[i] / p.omega[i];
     }
 
-    std::vector<int> cand;
+    std::vector<int> lane_cand[kBatch];
+    for (auto& c : lane_cand) c.reserve(2048);
     CandidateBlock block;
     PairList pl;
     std::vector<double> support2;  // (zeta h_j)^2 of each candidate
-    cand.reserve(2048);
-#pragma omp for schedule(dynamic, 4)
-    for (int gi = 0; gi < ngroups; ++gi) {
-      const TreeNode& group = tree.nodes()[groups[gi]];
-      if (!range.has(static_cast<std::size_t>(group.begin))) continue;  // another rank's group
-      const GroupClock clock(range, act ? act->active : nullptr, group.begin, group.begin + group.count);
-      double group_r = 0.0;
-      for (int i = group.begin; i < group.begin + group.count; ++i)
-        if (!act || act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
-      if (group_r == 0.0) continue;  // no active particle in this group
-      Vec3 gmin = group.bmin, gmax = group.bmax;
-      if (act) active_bounds(p, *act, group, gmin, gmax);
-      cand.clear();
-      tree.candidates(gmin, gmax, group_r, true, cand);
-      block.fill(cand, p);
-      support2.resize(cand.size() + kPad);
-      for (std::size_t k = 0; k < cand.size(); ++k) support2[k] = zeta * zeta * h[cand[k]] * h[cand[k]];
-      std::fill(support2.begin() + cand.size(), support2.end(), 0.0);  // padding: no support
-      pl.reserve(cand.size());
+#pragma omp for schedule(dynamic)
+    for (int bi = 0; bi < nbatches; ++bi) {
+      // kBatch consecutive groups, their candidates from one walk (as in density())
+      const int w0 = bi * kBatch, w1 = std::min(static_cast<int>(work.size()), w0 + kBatch);
+      const GroupClock clock(range, act ? act->active : nullptr, tree.nodes()[groups[work[w0]]].begin,
+                             tree.nodes()[groups[work[w1 - 1]]].begin + tree.nodes()[groups[work[w1 - 1]]].count);
+      CandidateBatch batch;
+      for (int l = 0; l < kBatch; ++l) {
+        lane_cand[l].clear();
+        if (w0 + l >= w1) continue;
+        const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
+        double group_r = 0.0;
+        for (int i = group.begin; i < group.begin + group.count; ++i)
+          if (!act || act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
+        if (group_r == 0.0) continue;  // no active particle with an h in this group
+        Vec3 gmin = group.bmin, gmax = group.bmax;
+        if (act) active_bounds(p, *act, group, gmin, gmax);
+        for (int k = 0; k < 3; ++k) batch.gmin[k][l] = gmin[k], batch.gmax[k][l] = gmax[k];
+        batch.radius[l] = group_r;
+        batch.live |= 1u << l;
+      }
+      tree.candidates_batch(batch, true, lane_cand);
 
-      for (int i = group.begin; i < group.begin + group.count; ++i) {
-        if (act && !act->active[i]) continue;
-        const ForceRecord& a = rec[i];
-        const int bin_i = limiter ? act->time_bin[i] : 0;
-        int nb_min_bin = std::numeric_limits<int>::max();
-        const double ri2max = zeta * zeta * h[i] * h[i];
-        const Vec3 xi = pos[i];
-        // The neighbours: r < zeta max(h_i, h_j), not i itself.
-        const int m = select_pairs(block, support2.data(), xi, image_of, ri2max, i, pl.k.data());
-        pl.n = m;
-        for (int t = 0; t < m; ++t) {
-          const int k = pl.k[t], j = cand[k];
-          if (limiter) {
-            const int bin_j = act->time_bin[j];
-            nb_min_bin = std::min(nb_min_bin, bin_j);
-            if (!act->active[j] && bin_j > bin_i + act->limiter_levels)
-              atomic_min(&act->wake_bin[j], bin_i + act->limiter_levels);
+      for (int l = 0; l < kBatch; ++l) {
+        if (!(batch.live >> l & 1u)) continue;
+        const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
+        const std::vector<int>& cand = lane_cand[l];
+        block.fill(cand, p);
+        support2.resize(cand.size() + kPad);
+        for (std::size_t k = 0; k < cand.size(); ++k) support2[k] = zeta * zeta * h[cand[k]] * h[cand[k]];
+        std::fill(support2.begin() + cand.size(), support2.end(), 0.0);  // padding: no support
+        pl.reserve(cand.size());
+
+        for (int i = group.begin; i < group.begin + group.count; ++i) {
+          if (act && !act->active[i]) continue;
+          const ForceRecord& a = rec[i];
+          const int bin_i = limiter ? act->time_bin[i] : 0;
+          int nb_min_bin = std::numeric_limits<int>::max();
+          const double ri2max = zeta * zeta * h[i] * h[i];
+          const Vec3 xi = pos[i];
+          // The neighbours: r < zeta max(h_i, h_j), not i itself.
+          const int m = select_pairs(block, support2.data(), xi, image_of, ri2max, i, pl.k.data());
+          pl.n = m;
+          for (int t = 0; t < m; ++t) {
+            const int k = pl.k[t], j = cand[k];
+            if (limiter) {
+              const int bin_j = act->time_bin[j];
+              nb_min_bin = std::min(nb_min_bin, bin_j);
+              if (!act->active[j] && bin_j > bin_i + act->limiter_levels)
+                atomic_min(&act->wake_bin[j], bin_i + act->limiter_levels);
+            }
+            const ForceRecord& b = rec[j];
+            store_separation(block, k, xi, image_of, t, pl.dx.data(), pl.dy.data(), pl.dz.data(), pl.r2.data());
+            pl.s2[t] = support2[k];
+            pl.m[t] = mass[j];
+            pl.vx[t] = vel[j].x;
+            pl.vy[t] = vel[j].y;
+            pl.vz[t] = vel[j].z;
+            pl.rho[t] = rho[j];
+            pl.cs[t] = cs[j];
+            pl.u[t] = u[j];
+            pl.P[t] = pressure[j];
+            pl.hinv[t] = b.hinv;
+            pl.h4inv[t] = b.h4inv;
+            pl.pterm[t] = b.p_term;
+            pl.qfac[t] = b.q_fac;
+            pl.alpha[t] = b.alpha;
+            pl.zom[t] = b.zeta_om;
           }
-          const ForceRecord& b = rec[j];
-          store_separation(block, k, xi, image_of, t, pl.dx.data(), pl.dy.data(), pl.dz.data(), pl.r2.data());
-          pl.s2[t] = support2[k];
-          pl.m[t] = mass[j];
-          pl.vx[t] = vel[j].x;
-          pl.vy[t] = vel[j].y;
-          pl.vz[t] = vel[j].z;
-          pl.rho[t] = rho[j];
-          pl.cs[t] = cs[j];
-          pl.u[t] = u[j];
-          pl.P[t] = pressure[j];
-          pl.hinv[t] = b.hinv;
-          pl.h4inv[t] = b.h4inv;
-          pl.pterm[t] = b.p_term;
-          pl.qfac[t] = b.q_fac;
-          pl.alpha[t] = b.alpha;
-          pl.zom[t] = b.zeta_om;
+          for (int t = m; t < m + kPad; ++t) {  // padding: finite, never summed
+            pl.dx[t] = pl.dy[t] = pl.dz[t] = pl.m[t] = pl.vx[t] = pl.vy[t] = pl.vz[t] = 0.0;
+            pl.cs[t] = pl.u[t] = pl.P[t] = pl.hinv[t] = pl.h4inv[t] = pl.pterm[t] = pl.qfac[t] = 0.0;
+            pl.alpha[t] = pl.zom[t] = 0.0;
+            pl.r2[t] = pl.rho[t] = 1.0;
+            pl.s2[t] = 0.0;
+          }
+          const ForceTarget ti{a.hinv, a.h4inv, a.p_term, a.q_fac, a.alpha, a.zeta_om, ri2max, rho[i], cs[i], u[i], pressure[i],
+                               vel[i], s_.beta, s_.alpha_u, s_.gravity_grad_h, s_.conductivity && evolve_u,
+                               s_.conductivity_pressure_signal};
+          terms_fn(polys_, ti, pl);
+          Vec3 acc, acc_gh;
+          double dudt_pdv = 0.0, dudt_visc = 0.0, dudt_cond = 0.0, vsig_max = cs[i];
+          for (int t = 0; t < m; ++t) {
+            acc.x -= pl.t_ax[t];
+            acc.y -= pl.t_ay[t];
+            acc.z -= pl.t_az[t];
+            acc_gh.x -= pl.t_gx[t];
+            acc_gh.y -= pl.t_gy[t];
+            acc_gh.z -= pl.t_gz[t];
+            dudt_pdv += pl.t_pdv[t];
+            dudt_visc += pl.t_visc[t];
+            dudt_cond += pl.t_cond[t];
+            vsig_max = std::max(vsig_max, pl.t_vsig[t]);
+          }
+          // Total acceleration: hydro + gravity (computed before) + grad-h gravity term.
+          p.acc_grav[i] += acc_gh;
+          p.acc[i] = acc + p.acc_grav[i];
+          // A non-evolving EOS fixes u(rho) (the pdV part); dudt then holds the viscous and
+          // conductive heating the EOS discards, for the E_lost column of energy.txt.
+          p.dudt[i] = evolve_u ? dudt_pdv + dudt_visc + dudt_cond : dudt_visc + dudt_cond;
+          p.vsig_max[i] = vsig_max;
+          if (limiter) act->neighbour_min_bin[i] = nb_min_bin;
         }
-        for (int t = m; t < m + kPad; ++t) {  // padding: finite, never summed
-          pl.dx[t] = pl.dy[t] = pl.dz[t] = pl.m[t] = pl.vx[t] = pl.vy[t] = pl.vz[t] = 0.0;
-          pl.cs[t] = pl.u[t] = pl.P[t] = pl.hinv[t] = pl.h4inv[t] = pl.pterm[t] = pl.qfac[t] = 0.0;
-          pl.alpha[t] = pl.zom[t] = 0.0;
-          pl.r2[t] = pl.rho[t] = 1.0;
-          pl.s2[t] = 0.0;
-        }
-        const ForceTarget ti{a.hinv, a.h4inv, a.p_term, a.q_fac, a.alpha, a.zeta_om, ri2max, rho[i], cs[i], u[i], pressure[i],
-                             vel[i], s_.beta, s_.alpha_u, s_.gravity_grad_h, s_.conductivity && evolve_u,
-                             s_.conductivity_pressure_signal};
-        terms_fn(polys_, ti, pl);
-        Vec3 acc, acc_gh;
-        double dudt_pdv = 0.0, dudt_visc = 0.0, dudt_cond = 0.0, vsig_max = cs[i];
-        for (int t = 0; t < m; ++t) {
-          acc.x -= pl.t_ax[t];
-          acc.y -= pl.t_ay[t];
-          acc.z -= pl.t_az[t];
-          acc_gh.x -= pl.t_gx[t];
-          acc_gh.y -= pl.t_gy[t];
-          acc_gh.z -= pl.t_gz[t];
-          dudt_pdv += pl.t_pdv[t];
-          dudt_visc += pl.t_visc[t];
-          dudt_cond += pl.t_cond[t];
-          vsig_max = std::max(vsig_max, pl.t_vsig[t]);
-        }
-        // Total acceleration: hydro + gravity (computed before) + grad-h gravity term.
-        p.acc_grav[i] += acc_gh;
-        p.acc[i] = acc + p.acc_grav[i];
-        // A non-evolving EOS fixes u(rho) (the pdV part); dudt then holds the viscous and
-        // conductive heating the EOS discards, for the E_lost column of energy.txt.
-        p.dudt[i] = evolve_u ? dudt_pdv + dudt_visc + dudt_cond : dudt_visc + dudt_cond;
-        p.vsig_max[i] = vsig_max;
-        if (limiter) act->neighbour_min_bin[i] = nb_min_bin;
       }
     }
   }

@@ -1,5 +1,7 @@
 #include "tree/octree.hpp"
 
+#include "util/simd_level.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -261,6 +263,53 @@ void Octree::candidates(const Vec3& gmin, const Vec3& gmax, double radius, bool 
       ++i;
     }
   }
+}
+
+}  // namespace emden
+
+// ---- The batched candidate walk, one copy per instruction set (octree_simd.inc); no
+// fused multiply-add contraction, so that every copy decides as the scalar walk.
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+namespace emden::octree_simd_base {
+#define EMDEN_SIMD_MAX 2
+#include "tree/octree_simd.inc"
+#undef EMDEN_SIMD_MAX
+}  // namespace emden::octree_simd_base
+#pragma GCC pop_options
+#if EMDEN_MULTI_ISA
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+#pragma GCC optimize("fp-contract=off")
+namespace emden::octree_simd_avx2 {
+#define EMDEN_SIMD_MAX 4
+#include "tree/octree_simd.inc"
+#undef EMDEN_SIMD_MAX
+}  // namespace emden::octree_simd_avx2
+#pragma GCC pop_options
+#pragma GCC push_options
+#pragma GCC target("avx512f,fma")
+#pragma GCC optimize("fp-contract=off")
+namespace emden::octree_simd_avx512 {
+#define EMDEN_SIMD_MAX 8
+#include "tree/octree_simd.inc"
+#undef EMDEN_SIMD_MAX
+}  // namespace emden::octree_simd_avx512
+#pragma GCC pop_options
+#endif
+
+namespace emden {
+
+void Octree::candidates_batch(CandidateBatch b, bool symmetric, std::vector<int>* out) const {
+  b.periodic = box_.periodic;
+  for (int k = 0; k < 3; ++k) b.L[k] = box_.periodic ? box_.hi[k] - box_.lo[k] : 0.0;
+  const int nn = static_cast<int>(nodes_.size());
+#if EMDEN_MULTI_ISA
+  const int level = simd::level();
+  if (level >= 2) return octree_simd_avx512::candidates_batch(nodes_.data(), nn, b, symmetric, out);
+  if (level == 1) return octree_simd_avx2::candidates_batch(nodes_.data(), nn, b, symmetric, out);
+#endif
+  octree_simd_base::candidates_batch(nodes_.data(), nn, b, symmetric, out);
 }
 
 std::vector<int> Octree::brute_force_neighbours(const Particles& p, const Box& box, const Vec3& x,

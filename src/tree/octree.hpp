@@ -28,6 +28,18 @@ struct TreeNode {
   bool leaf = true;
 };
 
+// Up to kLanes groups' candidate searches done together (Octree::candidates_batch): each
+// lane's group box [gmin, gmax] and radius, as candidates() takes them.
+struct alignas(64) CandidateBatch {
+  static constexpr int kLanes = 8;
+  double gmin[3][kLanes], gmax[3][kLanes];
+  double radius[kLanes];
+  unsigned live = 0;  // lanes holding a group
+  // (set by candidates_batch from the tree's box)
+  bool periodic = false;
+  double L[3] = {0, 0, 0};
+};
+
 class Octree {
  public:
   // leaf_size: most particles in a leaf; group_size: most particles in a "group", the unit
@@ -77,6 +89,11 @@ class Octree {
   // within the node's own support radius (so j's with zeta h_j > radius are found too).
   void candidates(const Vec3& gmin, const Vec3& gmax, double radius, bool symmetric,
                   std::vector<int>& out) const;
+
+  // candidates() for each live lane of `b`, into out[lane] (appended), in one walk; the
+  // same lists, in the same order (octree_simd.inc).  `b` is taken by value: the box's
+  // periodicity is filled in here.
+  void candidates_batch(CandidateBatch b, bool symmetric, std::vector<int>* out) const;
 
   // Brute force reference for tests: all j with |x_i - x_j| < radius (minimum image).
   static std::vector<int> brute_force_neighbours(const Particles& p, const Box& box,

@@ -1,7 +1,8 @@
-// Which instruction set the vectorised loops (gravity tree, SPH pair sums) run: 0 SSE2,
-// 1 AVX2, 2 AVX-512.  Every level gives bitwise identical results (each lane performs the
-// scalar operations in the same order, no fused multiply-add); the default is the best the
-// CPU supports.  Settable for tests and benchmarks.
+// Which instruction set the vectorised loops (gravity tree, SPH pair sums, batched tree
+// walks) run: 0 SSE2, 1 AVX2 with FMA, 2 AVX-512.  Every level gives bitwise identical
+// results (each lane performs the scalar operations in the same order; no implicit fused
+// multiply-add, and the explicit ones, vfma, are correctly rounded on every level); the
+// default is the best the CPU supports.  Settable for tests and benchmarks.
 #pragma once
 
 // AVX2 and AVX-512 copies of the inner loops, chosen at run time (GCC on x86-64).

@@ -90,6 +90,21 @@ constexpr int vlanes() {
   return static_cast<int>(sizeof(V) / sizeof(double));
 }
 
+// Eight lanes of doubles whatever the region's widest vector, for the batched tree walks
+// (one lane per group: gravity_simd.inc walk_batch, tree/octree_simd.inc); lane_bits8 gives
+// the lanes of a comparison as bits.
+typedef double vd8l __attribute__((vector_size(64)));
+typedef long long vm8l __attribute__((vector_size(64)));
+inline unsigned lane_bits8(const vm8l& m) {
+#if EMDEN_SIMD_MAX == 8
+  return static_cast<unsigned>(_mm512_cmpneq_epi64_mask((__m512i)m, _mm512_setzero_si512()));
+#else
+  unsigned b = 0;
+  for (int l = 0; l < 8; ++l) b |= (m[l] != 0 ? 1u : 0u) << l;
+  return b;
+#endif
+}
+
 // Lane bits of a comparison mask (all ones / all zeros per lane).
 #if EMDEN_SIMD_MAX == 8
 template <class M>

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "tree/octree.hpp"
+#include "util/simd_level.hpp"
 
 using namespace emden;
 
@@ -112,4 +113,63 @@ TEST(Tree, NodesCoverContiguousRanges) {
         EXPECT_LE(std::abs(p.pos[i][k] - n.center[k]), n.half * (1 + 1e-9));
       }
     }
+}
+
+TEST(Tree, BatchedCandidateWalkGivesEveryGroupTheListOfItsOwnWalk) {
+  // Groups searched 8 (or 1, 5) at a time, one SIMD lane each, against one candidates() call
+  // per group: the same lists in the same order, on every SIMD path, open and periodic,
+  // uniform and clustered, plain and symmetric (node support radii), with radii that differ
+  // from lane to lane (a group box grown to a range of sizes, some beyond the leaves).
+  const int saved = simd::level();
+  int compared = 0;
+  for (bool periodic : {false, true}) {
+    for (bool clustered : {false, true}) {
+      Box box;
+      box.periodic = periodic;
+      box.lo = Vec3(0, 0, 0);
+      box.hi = Vec3(1, 1, 1);
+      Particles p = random_particles(4000, 21 + periodic + 2 * clustered, clustered, box);
+      Octree tree(8, 32);
+      tree.build(p, box, 2.0);
+      const std::vector<int>& groups = tree.groups();
+      std::mt19937_64 rng(5);
+      std::uniform_real_distribution<double> U(0.0, 1.0);
+      std::vector<double> radius(groups.size());
+      for (double& r : radius) r = 0.01 + 0.2 * U(rng) * U(rng);
+      for (int level = 0; level <= simd::max_level(); ++level) {
+        simd::set_level(level);
+        for (bool symmetric : {false, true}) {
+          for (int lanes : {1, 5, 8}) {
+            for (std::size_t g0 = 0; g0 < groups.size(); g0 += lanes) {
+              CandidateBatch b;
+              std::vector<int> out[CandidateBatch::kLanes];
+              const std::size_t g1 = std::min(groups.size(), g0 + lanes);
+              for (std::size_t g = g0; g < g0 + CandidateBatch::kLanes; ++g) {
+                const std::size_t gg = std::min(g, g1 - 1);  // spare lanes: copies, not live
+                const TreeNode& n = tree.nodes()[groups[gg]];
+                for (int k = 0; k < 3; ++k) b.gmin[k][g - g0] = n.bmin[k], b.gmax[k][g - g0] = n.bmax[k];
+                b.radius[g - g0] = radius[gg];
+                if (g < g1) b.live |= 1u << (g - g0);
+              }
+              tree.candidates_batch(b, symmetric, out);
+              for (std::size_t g = g0; g < g0 + CandidateBatch::kLanes; ++g) {
+                if (g >= g1) {
+                  EXPECT_TRUE(out[g - g0].empty());
+                  continue;
+                }
+                const TreeNode& n = tree.nodes()[groups[g]];
+                std::vector<int> ref;
+                tree.candidates(n.bmin, n.bmax, radius[g], symmetric, ref);
+                ASSERT_EQ(out[g - g0], ref) << "group " << g << " level " << level << " lanes " << lanes
+                                            << " periodic " << periodic << " symmetric " << symmetric;
+                ++compared;
+              }
+            }
+          }
+        }
+      }
+      simd::set_level(saved);
+    }
+  }
+  std::printf("  batched candidate walks compared with one walk per group: %d\n", compared);
 }
