@@ -23,14 +23,23 @@ void Particles::permute(const std::vector<std::size_t>& order) {
   for_each_field([&](const char*, const auto& a) { bytes = std::max(bytes, a.size() * sizeof(a[0])); });
   if (bytes == 0) return;
   const std::unique_ptr<void, void (*)(void*)> scratch(::operator new(bytes), [](void* q) { ::operator delete(q); });
+  for_each_field([&](const char*, const auto& a) {
+    if (!a.empty() && a.size() != order.size()) throw std::logic_error("Particles::permute: field of another length");
+  });
+  const long n = static_cast<long>(order.size());
+  // One parallel region for every field; the threads gather disjoint ranges (copies only,
+  // so the bits do not depend on them).
+#pragma omp parallel if (n >= 16384)
   for_each_field([&](const char*, auto& a) {
     using T = typename std::decay_t<decltype(a)>::value_type;
     static_assert(std::is_trivially_copyable<T>::value, "particle fields are copied as bytes");
     if (a.empty()) return;
-    if (a.size() != order.size()) throw std::logic_error("Particles::permute: field of another length");
     T* tmp = static_cast<T*>(scratch.get());
-    for (std::size_t k = 0; k < order.size(); ++k) tmp[k] = a[order[k]];
-    std::memcpy(a.data(), tmp, order.size() * sizeof(T));
+    T* data = a.data();
+#pragma omp for schedule(static)
+    for (long k = 0; k < n; ++k) tmp[k] = data[order[k]];
+#pragma omp for schedule(static)
+    for (long k = 0; k < n; ++k) data[k] = tmp[k];
   });
 }
 

@@ -97,6 +97,7 @@ void Octree::build(Particles& p, const Box& box, double kernel_support,
   const double cells = static_cast<double>(1u << kBits);
 
   std::vector<std::uint64_t> key(n);
+#pragma omp parallel for schedule(static) if (n >= 16384)
   for (std::size_t i = 0; i < n; ++i) {
     std::uint64_t ijk[3];
     for (int k = 0; k < 3; ++k) {
@@ -202,20 +203,34 @@ int Octree::build_node(const std::vector<std::uint64_t>& keys, int begin, int en
 }
 
 void Octree::refit(const Particles& p, double kernel_support) {
-  for (std::size_t ii = nodes_.size(); ii-- > 0;) {
-    TreeNode& n = nodes_[ii];
+  // Leaves from their particles (in parallel: each is independent), then the other nodes
+  // bottom-up from their children (after them in depth-first order); minima and maxima are
+  // exact, so the nodes do not depend on the threads.
+  const int nleaves = static_cast<int>(leaves_.size());
+#pragma omp parallel for schedule(static) if (nleaves >= 4096)
+  for (int li = 0; li < nleaves; ++li) {
+    TreeNode& n = nodes_[leaves_[li]];
     const double inf = std::numeric_limits<double>::infinity();
     Vec3 lo(inf, inf, inf), hi(-inf, -inf, -inf);
     double hs = 0.0;
-    if (n.leaf) {
-      for (int j = n.begin; j < n.begin + n.count; ++j) {
-        for (int k = 0; k < 3; ++k) {
-          lo[k] = std::min(lo[k], p.pos[j][k]);
-          hi[k] = std::max(hi[k], p.pos[j][k]);
-        }
-        hs = std::max(hs, kernel_support * p.h[j]);
+    for (int j = n.begin; j < n.begin + n.count; ++j) {
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], p.pos[j][k]);
+        hi[k] = std::max(hi[k], p.pos[j][k]);
       }
-    } else {
+      hs = std::max(hs, kernel_support * p.h[j]);
+    }
+    n.bmin = lo;
+    n.bmax = hi;
+    n.hsupport = hs;
+  }
+  for (std::size_t ii = nodes_.size(); ii-- > 0;) {
+    TreeNode& n = nodes_[ii];
+    if (n.leaf) continue;
+    const double inf = std::numeric_limits<double>::infinity();
+    Vec3 lo(inf, inf, inf), hi(-inf, -inf, -inf);
+    double hs = 0.0;
+    {
       for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes_[c].next) {
         const TreeNode& ch = nodes_[c];
         for (int k = 0; k < 3; ++k) {
