@@ -157,6 +157,45 @@ inline double point_box_d2(const double c[3], const Vec3& amin, const Vec3& amax
   return d2;
 }
 
+// The scalar walk of one group (lane `l` of B): the criteria of this file's header, node by
+// node.  walk_batch gives every lane exactly these lists; this is the reference the tests
+// compare it with (Gravity::set_walk_lanes(1)).
+void walk_one_group(const gravity_detail::WalkNode* walk, int nnodes, const WalkBatch& B, int l, double theta2,
+                    gravity_detail::Lists& L) {
+  const Vec3 gmin(B.gmin[0][l], B.gmin[1][l], B.gmin[2][l]), gmax(B.gmax[0][l], B.gmax[1][l], B.gmax[2][l]);
+  const double grs = B.grs[l], rel_bound = B.rel_bound[l];
+  const bool use_rel = B.use_rel[l] != 0.0;
+  int i = 0;
+  while (i < nnodes) {
+    const gravity_detail::WalkNode& nd = walk[i];
+    const bool leaf = nd.flags & gravity_detail::WalkNode::kLeaf;
+    if (nd.flags & gravity_detail::WalkNode::kMassless) {  // contributes nothing
+      i = nd.next;
+      continue;
+    }
+    const double db2 = box_box_d2(gmin, gmax, nd.bmin, nd.bmax);
+    const double rs = std::max(grs, nd.rsoft);
+    if (db2 > 0 && db2 >= rs * rs) {  // every pair is Newtonian
+      const double d2 = point_box_d2(nd.com, gmin, gmax);
+      const bool accept = use_rel ? nd.gml2 <= rel_bound * d2 * d2 : nd.l2 < theta2 * d2;
+      if (accept && nd.count > kMinMultipole) {
+        L.nodes.push_back(i);
+        i = nd.next;
+      } else if (accept || leaf) {
+        push_range(L.newton, nd.begin, nd.begin + nd.count);
+        i = nd.next;
+      } else {
+        ++i;
+      }
+    } else if (leaf) {
+      L.soft_leaves.push_back(i);
+      i = nd.next;
+    } else {
+      ++i;
+    }
+  }
+}
+
 // Softened pairs waiting for their kernel evaluation (SIMD over pairs, see soft_block): in
 // the order they were met, which is each target's list order; entries n .. n+7 are padding.
 struct alignas(64) SoftPairs {
@@ -705,7 +744,8 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
         lists[l].clear();
       }
       // ---- walk: build the groups' interaction lists (gravity.cpp's header: the criteria)
-      ops.walk(walk, nnodes, B, theta2, lists);
+      if (lanes == 1) walk_one_group(walk, nnodes, B, 0, theta2, lists[0]);  // (tests: the reference)
+      else ops.walk(walk, nnodes, B, theta2, lists);
 
       for (int l = 0; l < g1 - g0; ++l) {
         gravity_detail::Lists& L = lists[l];

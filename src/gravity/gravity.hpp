@@ -132,7 +132,7 @@ class Gravity {
   enum class NodeSize { CellSide, ComCorner };
   void set_node_size(NodeSize n) { node_size_ = n; }
   // Groups walked together (1..8; gravity.cpp: walk_batch).  Internal, for the tests that
-  // check that every batch size gives the same lists (1 is one walk per group).
+  // check that every batch gives each group the lists of the scalar walk (1: that walk).
   void set_walk_lanes(int lanes) { walk_lanes_ = std::max(1, std::min(8, lanes)); }
 
  private:

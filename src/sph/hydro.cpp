@@ -315,7 +315,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
       const int w0 = bi * kBatch, w1 = std::min(static_cast<int>(work.size()), w0 + kBatch);
       const GroupClock clock(range, act ? act->active : nullptr, tree.nodes()[groups[work[w0]]].begin,
                              tree.nodes()[groups[work[w1 - 1]]].begin + tree.nodes()[groups[work[w1 - 1]]].count);
-      CandidateBatch batch;
+      CandidateBatch batch{};  // (spare lanes zero: defined values, never live)
       for (int l = 0; l < kBatch; ++l) {
         lane_cand[l].clear();
         lane_r[l] = 0.0;
@@ -555,7 +555,7 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
       const int w0 = bi * kBatch, w1 = std::min(static_cast<int>(work.size()), w0 + kBatch);
       const GroupClock clock(range, act ? act->active : nullptr, tree.nodes()[groups[work[w0]]].begin,
                              tree.nodes()[groups[work[w1 - 1]]].begin + tree.nodes()[groups[work[w1 - 1]]].count);
-      CandidateBatch batch;
+      CandidateBatch batch{};  // (spare lanes zero: defined values, never live)
       for (int l = 0; l < kBatch; ++l) {
         lane_cand[l].clear();
         if (w0 + l >= w1) continue;

@@ -542,17 +542,21 @@ TEST(Gravity, BitwiseIdenticalForEverySimdPath) {
 }
 
 TEST(Gravity, BatchedWalkGivesEveryGroupTheListsOfItsOwnWalk) {
-  // Groups walked 8 (or 3) at a time, one SIMD lane each, against one walk per group: the
-  // same bits on every SIMD path, for every particle, for all and for an active subset,
-  // within a work range, and with lanes of a batch on different criteria (a group with a
-  // zero |a_old| uses the geometric test, its neighbours the relative one).
+  // Groups walked 8 (or 3) at a time, one SIMD lane each, against the scalar walk of one
+  // group at a time (lanes = 1): the same bits on every SIMD path, for every particle, for
+  // all and for an active subset, within a work range, and with lanes of a batch on different
+  // criteria (a group with a zero |a_old| uses the geometric test, its neighbours the
+  // relative one).
   const Kernel K("cubic");
   Particles base = plummer(5000, 5, 0.1, 0.8, 91);
   Octree tree;
   tree.build(base, Box{}, K.support());
   std::vector<unsigned char> active(base.size());
   for (std::size_t i = 0; i < base.size(); ++i) active[i] = (i % 7 == 0) || (i > 2000 && i < 2600);
-  const int saved = simd::level();
+  struct LevelGuard {  // the SIMD level back to the default even when an assertion returns
+    int saved = simd::level();
+    ~LevelGuard() { simd::set_level(saved); }
+  } guard;
   int compared = 0;
   for (int order : {2, 3}) {
     GravitySettings s;
@@ -582,8 +586,7 @@ TEST(Gravity, BatchedWalkGivesEveryGroupTheListsOfItsOwnWalk) {
       }
     }
   }
-  simd::set_level(saved);
-  std::printf("  batched walks compared with one walk per group: %d\n", compared);
+  std::printf("  batched walks compared with the scalar walk: %d\n", compared);
 }
 
 // ---------------------------------------------------------------- settings and errors

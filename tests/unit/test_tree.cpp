@@ -120,7 +120,10 @@ TEST(Tree, BatchedCandidateWalkGivesEveryGroupTheListOfItsOwnWalk) {
   // per group: the same lists in the same order, on every SIMD path, open and periodic,
   // uniform and clustered, plain and symmetric (node support radii), with radii that differ
   // from lane to lane (a group box grown to a range of sizes, some beyond the leaves).
-  const int saved = simd::level();
+  struct LevelGuard {  // the SIMD level back to the default even when an assertion returns
+    int saved = simd::level();
+    ~LevelGuard() { simd::set_level(saved); }
+  } guard;
   int compared = 0;
   for (bool periodic : {false, true}) {
     for (bool clustered : {false, true}) {
@@ -149,11 +152,11 @@ TEST(Tree, BatchedCandidateWalkGivesEveryGroupTheListOfItsOwnWalk) {
                 const TreeNode& n = tree.nodes()[groups[gg]];
                 for (int k = 0; k < 3; ++k) b.gmin[k][g - g0] = n.bmin[k], b.gmax[k][g - g0] = n.bmax[k];
                 b.radius[g - g0] = radius[gg];
-                if (g < g1) b.live |= 1u << (g - g0);
+                if (g < g1 && !(lanes == 8 && (g - g0) == 3 && g0 % 16 == 0)) b.live |= 1u << (g - g0);  // (a gap)
               }
               tree.candidates_batch(b, symmetric, out);
               for (std::size_t g = g0; g < g0 + CandidateBatch::kLanes; ++g) {
-                if (g >= g1) {
+                if (!(b.live >> (g - g0) & 1u)) {
                   EXPECT_TRUE(out[g - g0].empty());
                   continue;
                 }
@@ -168,7 +171,6 @@ TEST(Tree, BatchedCandidateWalkGivesEveryGroupTheListOfItsOwnWalk) {
           }
         }
       }
-      simd::set_level(saved);
     }
   }
   std::printf("  batched candidate walks compared with one walk per group: %d\n", compared);
