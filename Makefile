@@ -23,9 +23,12 @@ MPI_PKG_CFLAGS := $(shell pkg-config --cflags $(MPI_PKGS) 2>/dev/null)
 MPI_PKG_LIBS   := $(shell pkg-config --libs $(MPI_PKGS) 2>/dev/null)
 
 WARN     := -Wall -Wextra
-COREFLAGS = -std=c++17 $(WARN) -fopenmp -Isrc -I. -Ibuild -DEMDEN_VERSION='"$(VERSION)"'
+# No -ffast-math: results must be bitwise reproducible and IEEE-exact for restarts.  No
+# implicit fused multiply-adds anywhere (-ffp-contract=off): the SIMD copies of the inner
+# loops must do the scalar operations (explicit ones are written vfma), and so must the
+# scalar code they are compared with, even when OPTFLAGS adds -march=native.
+COREFLAGS = -std=c++17 $(WARN) -ffp-contract=off -fopenmp -Isrc -I. -Ibuild -DEMDEN_VERSION='"$(VERSION)"'
 BASEFLAGS = $(COREFLAGS) $(PKG_CFLAGS)
-# No -ffast-math: results must be bitwise reproducible and IEEE-exact for restarts.
 OPTFLAGS ?= -O3 -g
 SANFLAGS := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
 

@@ -284,7 +284,8 @@ __attribute__((noinline)) void walk_batch(const gravity_detail::WalkNode* walk, 
   __builtin_memcpy(&rb, B.rel_bound, sizeof rb);
   vd8l use_rel_v;
   __builtin_memcpy(&use_rel_v, B.use_rel, sizeof use_rel_v);
-  for (int l = 0; l < 8; ++l) th2[l] = theta2, zero[l] = 0.0;
+  splat8(th2, theta2);
+  splat8(zero, 0.0);
   const vm8l use_rel = use_rel_v != zero;
   struct Frame {
     int end;
@@ -305,7 +306,9 @@ __attribute__((noinline)) void walk_batch(const gravity_detail::WalkNode* walk, 
     vd8l db2 = zero, d2 = zero;
     for (int k = 0; k < 3; ++k) {
       vd8l bl, bh, c;
-      for (int l = 0; l < 8; ++l) bl[l] = nd.bmin[k], bh[l] = nd.bmax[k], c[l] = nd.com[k];
+      splat8(bl, nd.bmin[k]);
+      splat8(bh, nd.bmax[k]);
+      splat8(c, nd.com[k]);
       const vd8l a = bl - gmax[k], b = gmin[k] - bh;
       const vd8l m1 = a < b ? b : a;         // std::max(a, b)
       const vd8l g = zero < m1 ? m1 : zero;  // std::max(0.0, m1)
@@ -316,7 +319,9 @@ __attribute__((noinline)) void walk_batch(const gravity_detail::WalkNode* walk, 
       d2 = d2 + g2 * g2;
     }
     vd8l rsn, l2, gml2;
-    for (int l = 0; l < 8; ++l) rsn[l] = nd.rsoft, l2[l] = nd.l2, gml2[l] = nd.gml2;
+    splat8(rsn, nd.rsoft);
+    splat8(l2, nd.l2);
+    splat8(gml2, nd.gml2);
     const vd8l rs = grs < rsn ? rsn : grs;  // std::max(grs, rsoft)
     const vm8l newt_m = (db2 > zero) & (db2 >= rs * rs);
     const vm8l acc_m = use_rel ? (gml2 <= rb * d2 * d2) : (l2 < th2 * d2);

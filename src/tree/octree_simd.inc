@@ -19,10 +19,10 @@ __attribute__((noinline)) void candidates_batch(const TreeNode* nodes, int nn, c
   for (int k = 0; k < 3; ++k) {
     __builtin_memcpy(&gmin[k], B.gmin[k], sizeof(vd8l));
     __builtin_memcpy(&gmax[k], B.gmax[k], sizeof(vd8l));
-    for (int l = 0; l < 8; ++l) L[k][l] = B.L[k];
+    splat8(L[k], B.L[k]);
   }
   __builtin_memcpy(&rad, B.radius, sizeof rad);
-  for (int l = 0; l < 8; ++l) zero[l] = 0.0;
+  splat8(zero, 0.0);
   struct Frame {
     int end;
     unsigned mask;
@@ -37,7 +37,8 @@ __attribute__((noinline)) void candidates_batch(const TreeNode* nodes, int nn, c
     vd8l d2 = zero;
     for (int k = 0; k < 3; ++k) {
       vd8l lob, hib;
-      for (int l = 0; l < 8; ++l) lob[l] = n.bmin[k], hib[l] = n.bmax[k];
+      splat8(lob, n.bmin[k]);
+      splat8(hib, n.bmax[k]);
       const vd8l x = lob - gmax[k], y = gmin[k] - hib;
       const vd8l mxy = x < y ? y : x;       // std::max(x, y)
       vd8l g = zero < mxy ? mxy : zero;     // std::max(0.0, .)
@@ -56,7 +57,7 @@ __attribute__((noinline)) void candidates_batch(const TreeNode* nodes, int nn, c
     vd8l r = rad;
     if (symmetric) {
       vd8l hs;
-      for (int l = 0; l < 8; ++l) hs[l] = n.hsupport;
+      splat8(hs, n.hsupport);
       r = rad < hs ? hs : rad;  // std::max(radius, hsupport)
     }
     const unsigned reach = ~lane_bits8(d2 >= r * r) & mask;

@@ -95,13 +95,27 @@ constexpr int vlanes() {
 // the lanes of a comparison as bits.
 typedef double vd8l __attribute__((vector_size(64)));
 typedef long long vm8l __attribute__((vector_size(64)));
+// (No element indexing of these vectors outside AVX-512: GCC 12 at -O1 with the sanitizers
+// miscomputes the index, found by make sanitize; they go through arrays instead.)
 inline unsigned lane_bits8(const vm8l& m) {
 #if EMDEN_SIMD_MAX == 8
   return static_cast<unsigned>(_mm512_cmpneq_epi64_mask((__m512i)m, _mm512_setzero_si512()));
 #else
+  long long a[8];
+  __builtin_memcpy(a, &m, sizeof a);
   unsigned b = 0;
-  for (int l = 0; l < 8; ++l) b |= (m[l] != 0 ? 1u : 0u) << l;
+  for (int l = 0; l < 8; ++l) b |= (a[l] != 0 ? 1u : 0u) << l;
   return b;
+#endif
+}
+// v = (x, x, ..., x)
+inline void splat8(vd8l& v, double x) {
+#if EMDEN_SIMD_MAX == 8
+  v = (vd8l)_mm512_set1_pd(x);
+#else
+  double a[8];
+  for (int l = 0; l < 8; ++l) a[l] = x;
+  __builtin_memcpy(&v, a, sizeof a);
 #endif
 }
 
