@@ -141,6 +141,19 @@ std::vector<int> work_groups(const Octree& tree, const ActiveSet* act, const Wor
   return work;
 }
 
+// Batch bi of the work list: its entries [w0, w1) and the particles [begin, end) from its
+// first group's start to its last group's end (the clock's range: the groups between them
+// have nothing to compute here).
+struct BatchSpan {
+  int w0, w1, begin, end;
+};
+BatchSpan batch_span(const Octree& tree, const std::vector<int>& work, int bi) {
+  const int w0 = bi * kBatch, w1 = std::min(static_cast<int>(work.size()), w0 + kBatch);
+  const TreeNode& first = tree.nodes()[tree.groups()[work[w0]]];
+  const TreeNode& last = tree.nodes()[tree.groups()[work[w1 - 1]]];
+  return {w0, w1, first.begin, last.begin + last.count};
+}
+
 // Bounding box of a group's active particles (block steps: the candidate search need not
 // cover the inactive ones).
 inline void active_bounds(const Particles& p, const ActiveSet& act, const TreeNode& group, Vec3& lo, Vec3& hi) {
@@ -312,9 +325,9 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
     for (int bi = 0; bi < nbatches; ++bi) {
       // kBatch consecutive groups, their candidates from one walk (Octree::candidates_batch);
       // the groups between two of them have no particle to solve here.
-      const int w0 = bi * kBatch, w1 = std::min(static_cast<int>(work.size()), w0 + kBatch);
-      const GroupClock clock(range, act ? act->active : nullptr, tree.nodes()[groups[work[w0]]].begin,
-                             tree.nodes()[groups[work[w1 - 1]]].begin + tree.nodes()[groups[work[w1 - 1]]].count);
+      const BatchSpan span = batch_span(tree, work, bi);
+      const int w0 = span.w0, w1 = span.w1;
+      const GroupClock clock(range, act ? act->active : nullptr, span.begin, span.end);
       CandidateBatch batch{};  // (spare lanes zero: defined values, never live)
       for (int l = 0; l < kBatch; ++l) {
         lane_cand[l].clear();
@@ -552,9 +565,9 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
 #pragma omp for schedule(dynamic)
     for (int bi = 0; bi < nbatches; ++bi) {
       // kBatch consecutive groups, their candidates from one walk (as in density())
-      const int w0 = bi * kBatch, w1 = std::min(static_cast<int>(work.size()), w0 + kBatch);
-      const GroupClock clock(range, act ? act->active : nullptr, tree.nodes()[groups[work[w0]]].begin,
-                             tree.nodes()[groups[work[w1 - 1]]].begin + tree.nodes()[groups[work[w1 - 1]]].count);
+      const BatchSpan span = batch_span(tree, work, bi);
+      const int w0 = span.w0, w1 = span.w1;
+      const GroupClock clock(range, act ? act->active : nullptr, span.begin, span.end);
       CandidateBatch batch{};  // (spare lanes zero: defined values, never live)
       for (int l = 0; l < kBatch; ++l) {
         lane_cand[l].clear();
