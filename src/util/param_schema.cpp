@@ -58,8 +58,8 @@ const std::vector<ParamSpec>& param_schema() {
 
       // ---------------------------------------------------------------- time
       {"time.end", T::Float, "0.2", "code time", "end time", {}, 0, 1e300},
-      {"time.courant", T::Float, "0.3", "-", "Courant factor C in dt = C h / v_sig", {}, 1e-6, 10},
-      {"time.force_factor", T::Float, "0.25", "-", "force factor in dt = f sqrt(h / |a|)", {}, 1e-6, 10},
+      {"time.courant", T::Float, "0.3", "-", "Courant factor C in dt = C h / v_sig (the collapse files params/evrard.toml and polytrope_collapse.toml set 0.6)", {}, 1e-6, 10},
+      {"time.force_factor", T::Float, "0.25", "-", "force factor in dt = f sqrt(h / |a|) (the collapse files set 0.06)", {}, 1e-6, 10},
       {"time.energy_factor", T::Float, "0.0", "-", "limit dt = f u / |du/dt| when du/dt < 0 (0: off)", {}, 0, 10},
       {"time.dt_max", T::Float, "0.0", "code time", "largest allowed step (0: no limit)", {}, 0, 1e300},
       {"time.dt_min", T::Float, "1e-12", "code time", "a step below this aborts the run (time step collapse)", {}, 0, 1e300},

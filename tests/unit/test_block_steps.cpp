@@ -213,7 +213,13 @@ TEST(BlockSteps, EvrardConservesEnergyAndAgreesWithTheGlobalStep) {
   // |E_tot| (the time-integration error of the long steps of the envelope; 5e-4
   // measured), and the energies within 0.005 |E_pot| of the global-step run's.
   TempDir tmp;
-  const std::string common = "run params/evrard.toml --set ic.particles=2000 --set time.end=0.6 --set run.threads=2";
+  // The built-in step factors (C = 0.3, f = 0.25), under which the steps differ most between
+  // particles: params/evrard.toml's own (C = 0.6, f = 0.06) make the force criterion decide
+  // nearly every step of the infall at this N, nearly the same for every particle, so block
+  // steps then take more updates than one global step (79 629 against 65 736 to t = 0.6).
+  const std::string common =
+      "run params/evrard.toml --set ic.particles=2000 --set time.end=0.6 --set run.threads=2 "
+      "--set time.courant=0.3 --set time.force_factor=0.25";
   ASSERT_EQ(run_emden(common + " --set output.dir='\"" + (tmp / "block") + "\"'", tmp / "e1"), 0) << slurp(tmp / "e1");
   ASSERT_EQ(run_emden(common + " --set time.individual_steps=false --set output.dir='\"" + (tmp / "global") + "\"'",
                       tmp / "e2"),
@@ -282,14 +288,17 @@ TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
   // tests/reference/global_steps/commands.sh: energy.txt of four runs made before block
   // steps existed (commit 5528142).  time.individual_steps = false must give the same bytes,
   // with that time's gravity defaults (geometric criterion, quadrupole nodes; since then
-  // the relative criterion with octupoles).
+  // the relative criterion with octupoles) and time-step factors.
   TempDir tmp;
   const std::string ref = "tests/reference/global_steps/";
   ASSERT_TRUE(fs::exists(ref + "sod.energy.txt")) << "run from the repository root";
   const std::string old_gravity = " --set gravity.criterion='\"geometric\"' --set gravity.multipole_order=2";
+  // (and, for the Evrard file, the time-step factors it had then: since 2026-12-22 it sets
+  // courant = 0.6, force_factor = 0.06)
+  const std::string old_steps = " --set time.courant=0.3 --set time.force_factor=0.25";
   const std::vector<std::pair<std::string, std::string>> runs = {
       {"sod", "params/sod.toml --set ic.spacing=0.03125 --set time.end=0.05"},
-      {"evr", "params/evrard.toml --set ic.particles=2000 --set time.end=0.6" + old_gravity},
+      {"evr", "params/evrard.toml --set ic.particles=2000 --set time.end=0.6" + old_gravity + old_steps},
       {"sed", "params/sedov.toml --set ic.particles=3000 --set time.end=0.01 --set viscosity.switch='\"morris_monaghan\"'"},
       {"cloud", "params/turbulent_cloud.toml --set ic.particles=2000 --set time.end=0.02" + old_gravity},
   };

@@ -135,9 +135,10 @@ print('1D difference: N/2 %.4f  N %.4f  ratio %.3f (bound 0.891)  %s' % (c, f, f
 sys.exit(0 if ok else 1)"
 }
 evrard() {
-  # Energy: block time steps (the default) 1.4e-3 measured at this N (each particle on its
-  # own Courant and force criteria: the envelope's long steps); the global step, with every
-  # particle on the core's step, 1e-4, held to 1e-3 as before block steps.
+  # Energy: block time steps (the default) 1.6e-3 measured at this N with the file's step
+  # factors C = 0.6, f = 0.06 (1.4e-3 with C = 0.3, f = 0.25; each particle on its own
+  # criteria: the envelope's long steps); the global step, with every particle on the core's
+  # step, 3.7e-4 (1e-4 with the old factors), held to 1e-3 as before block steps.
   $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard\"" --set ic.particles=5000 \
     --set time.end=1.0 --set output.snapshot_interval=0.2 &&
     $PYTHON analysis/energy.py "$OUT/evrard/energy.txt" --max-rel-error 2e-3 &&
@@ -191,7 +192,8 @@ polytrope_collapse() {
   # N = 5000 pressure-depleted collapse through the bounce (t = 1.2): energy conserved.
   $EMDEN run params/polytrope_collapse.toml $QUIET --set output.dir="\"$OUT/poly_col\"" \
     --set ic.particles=5000 --set time.end=1.2 --set output.snapshot_interval=0.4 &&
-    # Block time steps: 2.0e-3 measured (the global step: 2.9e-4, bound 2e-3 before block steps).
+    # Block time steps: 1.8e-3 measured with the file's step factors C = 0.6, f = 0.06 (2.0e-3
+    # with C = 0.3, f = 0.25; the global step then: 2.9e-4, bound 2e-3 before block steps).
     $PYTHON analysis/energy.py "$OUT/poly_col/energy.txt" --max-rel-error 4e-3 &&
     # Against the 1D Lagrangian solution: convergence with N (converges_1d, above) is the test;
     # 0.08 of |E_pot| only guards against gross errors (measured 4.7e-2 at t = 0.5 and
