@@ -53,6 +53,8 @@ HydroSettings HydroSettings::from_params(const Params& params, const Kernel& ker
   return s;
 }
 
+using hydro_detail::NeighbourCache;
+
 namespace {
 
 // Neighbours of one particle (the candidates within a radius), structure of arrays padded
@@ -90,6 +92,21 @@ struct CandidateBlock {
       x[k] = q.x; y[k] = q.y; z[k] = q.z;
     }
     for (int k = n; k < n + kPad; ++k) x[k] = y[k] = z[k] = 1e150;  // r^2 ~ 1e300: never near
+  }
+  // Keeps the candidates keep[0..m) (increasing), in order; supp2 (if given) alongside.
+  void compact(const int* keep, int m, double* supp2) {
+    for (int t = 0; t < m; ++t) {
+      const int k = keep[t];
+      index[t] = index[k];
+      x[t] = x[k]; y[t] = y[k]; z[t] = z[k];
+      if (supp2) supp2[t] = supp2[k];
+    }
+    n = m;
+    for (int k = n; k < n + kPad; ++k) {
+      index[k] = -1;
+      x[k] = y[k] = z[k] = 1e150;
+      if (supp2) supp2[k] = 0.0;
+    }
   }
 };
 
@@ -169,6 +186,27 @@ inline void active_bounds(const Particles& p, const ActiveSet& act, const TreeNo
   }
 }
 
+// A candidate list as ranges of consecutive particles (begin, end, begin, end, ...): the
+// walks append whole leaves in tree order, so a list is a few dozen ranges.
+inline void to_ranges(const std::vector<int>& cand, std::vector<int>& rg) {
+  rg.clear();
+  for (const int j : cand) {
+    if (!rg.empty() && rg.back() == j) {
+      ++rg.back();
+    } else {
+      rg.push_back(j);
+      rg.push_back(j + 1);
+    }
+  }
+}
+
+// The particles of the ranges rg, in order, into out.
+inline void from_ranges(const std::vector<int>& rg, std::vector<int>& out) {
+  out.clear();
+  for (std::size_t k = 0; k < rg.size(); k += 2)
+    for (int j = rg[k]; j < rg[k + 1]; ++j) out.push_back(j);
+}
+
 // Sums over neighbours of one particle at trial smoothing length h.
 struct DensitySums {
   double rho = 0, drho_dh = 0, divv = 0, dphidh = 0;
@@ -178,6 +216,8 @@ struct DensitySums {
 using DensitySumsFn = DensitySums (*)(const hydro_detail::KernelPolys&, NearList&, const Vec3&, double);
 // The candidates of a block near x_i, their block indices into out (see hydro_simd.inc).
 using NearSelectFn = int (*)(const CandidateBlock&, const double*, const Vec3&, const Image&, double, int, int*);
+// The candidates of a block that may be within reach of a point of a box (open boundaries).
+using BoxSelectFn = int (*)(const CandidateBlock&, const double*, const Vec3&, const Vec3&, double, int*);
 
 // The interacting neighbours of one particle in the force loop (r < zeta max(h_i, h_j)),
 // structure of arrays padded to whole vectors: what the pair terms read of each neighbour,
@@ -281,14 +321,20 @@ struct PairOps {
   DensitySumsFn (*density)(int shape, bool grav);
   NearSelectFn (*select)(bool forces, bool periodic);
   ForceTermsFn (*forces)(int shape);
+  BoxSelectFn box_select;
 };
 PairOps pair_ops() {
 #if EMDEN_MULTI_ISA
   const int level = simd::level();
-  if (level >= 2) return {hydro_simd_avx512::density_fn, hydro_simd_avx512::select_fn, hydro_simd_avx512::forces_fn};
-  if (level == 1) return {hydro_simd_avx2::density_fn, hydro_simd_avx2::select_fn, hydro_simd_avx2::forces_fn};
+  if (level >= 2)
+    return {hydro_simd_avx512::density_fn, hydro_simd_avx512::select_fn, hydro_simd_avx512::forces_fn,
+            hydro_simd_avx512::box_select};
+  if (level == 1)
+    return {hydro_simd_avx2::density_fn, hydro_simd_avx2::select_fn, hydro_simd_avx2::forces_fn,
+            hydro_simd_avx2::box_select};
 #endif
-  return {hydro_simd_base::density_fn, hydro_simd_base::select_fn, hydro_simd_base::forces_fn};
+  return {hydro_simd_base::density_fn, hydro_simd_base::select_fn, hydro_simd_base::forces_fn,
+          hydro_simd_base::box_select};
 }
 
 }  // namespace
@@ -306,10 +352,25 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   const PairOps ops = pair_ops();
   const DensitySumsFn sums_fn = ops.density(shape_id(polys_), s_.gravity_grad_h);
   const NearSelectFn select_near = ops.select(false, box.periodic);
+  const BoxSelectFn box_select = ops.box_select;
   const Image image_of(box);
 
   const std::vector<int> work = work_groups(tree, act, range);
   const int nbatches = (static_cast<int>(work.size()) + kBatch - 1) / kBatch;
+  // The candidate lists are kept for forces() (hydro_detail::NeighbourCache): the walk then
+  // takes nodes within kMargin x their support radius too, with the supports of now.
+  NeighbourCache& cache = cache_;
+  cache.ready = false;
+  if (cache_on_) {
+    const std::vector<TreeNode>& nodes = tree.nodes();
+    cache.tree = nodes.data();
+    cache.nnodes = nodes.size();
+    cache.work = work;
+    cache.node_support.resize(nodes.size());
+    for (std::size_t k = 0; k < nodes.size(); ++k) cache.node_support[k] = nodes[k].hsupport;
+    cache.ranges.resize(groups.size());
+    cache.radius.assign(groups.size(), 0.0);
+  }
 
 #pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh, total_unconv, total_solved) \
     reduction(max : max_iter)
@@ -320,6 +381,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
     for (auto& c : lane_cand) c.reserve(1024);
     double lane_r[kBatch];
     CandidateBlock group_block, own_block;
+    std::vector<int> keep;
     NearList near;
 #pragma omp for schedule(dynamic)
     for (int bi = 0; bi < nbatches; ++bi) {
@@ -356,13 +418,29 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
         batch.radius[l] = group_r;
         batch.live |= 1u << l;
       }
-      tree.candidates_batch(batch, false, lane_cand);
+      // (With the cache, symmetric: a superset of the plain lists, in the same order, so the
+      // particles within each trial radius are the same.)
+      batch.support_scale = NeighbourCache::kMargin;
+      tree.candidates_batch(batch, cache_on_, lane_cand);
 
       for (int l = 0; l < kBatch; ++l) {
         if (!(batch.live >> l & 1u)) continue;
         const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
         const double group_r = lane_r[l];
+        // The list kept for forces() as ranges; the particles within group_r of the group's
+        // box are all that the h iterations below can reach (cover: want <= group_r).
+        if (cache_on_) {
+          to_ranges(lane_cand[l], cache.ranges[work[w0 + l]]);
+          cache.radius[work[w0 + l]] = group_r;
+        }
         group_block.fill(lane_cand[l], p);
+        if (!box.periodic) {
+          const Vec3 glo(batch.gmin[0][l], batch.gmin[1][l], batch.gmin[2][l]);
+          const Vec3 ghi(batch.gmax[0][l], batch.gmax[1][l], batch.gmax[2][l]);
+          keep.resize(group_block.n + kPad);
+          const int m = box_select(group_block, nullptr, glo, ghi, group_r * group_r, keep.data());
+          group_block.compact(keep.data(), m, nullptr);
+        }
 
         for (int i = group.begin; i < group.begin + group.count; ++i) {
           if (act && !act->active[i]) continue;
@@ -398,9 +476,12 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
             near.n = m;
             near_r = radius;
           };
+          // The list is gathered 2% beyond zeta h: a later, larger trial h rarely needs a new
+          // gather, and the sums go over few pairs beyond the support (they add zeros, so the
+          // margin does not change the results; 2% against 20% made density 15% faster).
           auto cover = [&](double h) {
             if (zeta * h <= near_r) return;
-            const double want = 1.2 * zeta * h;
+            const double want = 1.02 * zeta * h;
             if (want <= group_r) {
               gather(want, group_block);
             } else {  // h grew past the group's candidates: walk again for this particle
@@ -494,6 +575,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
     }
   }
   if (range.whole(p.size())) tree.refit(p, zeta);
+  cache.ready = cache_on_;
   DensityStats st;
   st.iterations = total_iter;
   st.bisections = total_bisect;
@@ -535,11 +617,21 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
   const PairOps ops = pair_ops();  // for this kernel's shape and the CPU
   const ForceTermsFn terms_fn = ops.forces(shape_id(polys_));
   const NearSelectFn select_pairs = ops.select(true, box.periodic);
+  const BoxSelectFn box_select = ops.box_select;
   const Image image_of(box);
   const std::vector<int> work = work_groups(tree, act, range);
   const int nbatches = (static_cast<int>(work.size()) + kBatch - 1) / kBatch;
+  // The density loop's lists serve if they are this tree's and this work's, and no node's
+  // support radius grew past what that walk allowed for (hydro_detail::NeighbourCache).
+  NeighbourCache& cache = cache_;
+  bool use_cache = cache_on_ && cache.ready && cache.tree == tree.nodes().data() &&
+                   cache.nnodes == tree.nodes().size() && cache.work == work;
+  for (std::size_t k = 0; use_cache && k < cache.nnodes; ++k)
+    use_cache = tree.nodes()[k].hsupport <= NeighbourCache::kMargin * cache.node_support[k];
+  cache.ready = false;
+  std::int64_t from_cache = 0, walked = 0;
 
-#pragma omp parallel
+#pragma omp parallel reduction(+ : from_cache, walked)
   {
 #pragma omp for schedule(static)
     for (int i = 0; i < n; ++i) {
@@ -562,6 +654,9 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
     CandidateBlock block;
     PairList pl;
     std::vector<double> support2;  // (zeta h_j)^2 of each candidate
+    std::vector<int> keep;
+    Vec3 lane_lo[kBatch], lane_hi[kBatch];  // each lane's group box
+    double lane_r2[kBatch];                 // and its largest (zeta h_i)^2
 #pragma omp for schedule(dynamic)
     for (int bi = 0; bi < nbatches; ++bi) {
       // kBatch consecutive groups, their candidates from one walk (as in density())
@@ -569,31 +664,51 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
       const int w0 = span.w0, w1 = span.w1;
       const GroupClock clock(range, act ? act->active : nullptr, span.begin, span.end);
       CandidateBatch batch{};  // (spare lanes zero: defined values, never live)
+      unsigned lanes = 0;      // lanes with a group to compute (from the cache or walked)
       for (int l = 0; l < kBatch; ++l) {
         lane_cand[l].clear();
         if (w0 + l >= w1) continue;
         const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
-        double group_r = 0.0;
+        double group_r = 0.0, group_r2 = 0.0;
         for (int i = group.begin; i < group.begin + group.count; ++i)
-          if (!act || act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
+          if (!act || act->active[i]) {
+            group_r = std::max(group_r, zeta * p.h[i]);
+            group_r2 = std::max(group_r2, zeta * zeta * h[i] * h[i]);  // as ri2max below
+          }
         if (group_r == 0.0) continue;  // no active particle with an h in this group
         Vec3 gmin = group.bmin, gmax = group.bmax;
         if (act) active_bounds(p, *act, group, gmin, gmax);
+        lanes |= 1u << l;
+        lane_lo[l] = gmin;
+        lane_hi[l] = gmax;
+        lane_r2[l] = group_r2;
+        if (use_cache && group_r <= cache.radius[work[w0 + l]]) {
+          from_ranges(cache.ranges[work[w0 + l]], lane_cand[l]);
+          ++from_cache;
+          continue;
+        }
+        ++walked;
         for (int k = 0; k < 3; ++k) batch.gmin[k][l] = gmin[k], batch.gmax[k][l] = gmax[k];
         batch.radius[l] = group_r;
         batch.live |= 1u << l;
       }
-      tree.candidates_batch(batch, true, lane_cand);
+      if (batch.live) tree.candidates_batch(batch, true, lane_cand);
 
       for (int l = 0; l < kBatch; ++l) {
-        if (!(batch.live >> l & 1u)) continue;
+        if (!(lanes >> l & 1u)) continue;
         const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
-        const std::vector<int>& cand = lane_cand[l];
-        block.fill(cand, p);
-        support2.resize(cand.size() + kPad);
-        for (std::size_t k = 0; k < cand.size(); ++k) support2[k] = zeta * zeta * h[cand[k]] * h[cand[k]];
-        std::fill(support2.begin() + cand.size(), support2.end(), 0.0);  // padding: no support
-        pl.reserve(cand.size());
+        const std::vector<int>& all = lane_cand[l];
+        block.fill(all, p);
+        support2.resize(all.size() + kPad);
+        for (std::size_t k = 0; k < all.size(); ++k) support2[k] = zeta * zeta * h[all[k]] * h[all[k]];
+        std::fill(support2.begin() + all.size(), support2.end(), 0.0);  // padding: no support
+        if (!box.periodic) {  // only what can be within zeta max(h_i, h_j) of the group's box
+          keep.resize(all.size() + kPad);
+          block.compact(keep.data(), box_select(block, support2.data(), lane_lo[l], lane_hi[l], lane_r2[l], keep.data()),
+                        support2.data());
+        }
+        const int* cand = block.index.data();
+        pl.reserve(block.n);
 
         for (int i = group.begin; i < group.begin + group.count; ++i) {
           if (act && !act->active[i]) continue;
@@ -668,6 +783,8 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
       }
     }
   }
+  cache.used += from_cache;
+  cache.walked += walked;
 }
 
 void Hydro::update_viscosity_switch(Particles& p, double dt_global, const ActiveSet* act) const {

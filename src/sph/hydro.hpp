@@ -70,6 +70,32 @@ struct ForceRecord {
   double alpha;        // viscosity coefficient (Balsara-limited if asked)
   double zeta_om;      // zeta / Omega (gravity grad-h term)
 };
+// The density loop's candidate lists, kept for the force loop of the same step (the issue
+// of a second tree walk per group).  density() walks each group with a margin -- radius
+// kMargin x its largest zeta h, and every node within kMargin x its support radius -- and
+// stores the list as ranges of consecutive particles (the walk appends whole leaves in tree
+// order: ~1-2% of the memory of the indices).  forces() uses a group's list when it still
+// holds everything a fresh symmetric walk would find: the group's largest zeta h is within
+// the stored radius and no node's support radius has grown past kMargin x its value at the
+// density walk (checked node by node); otherwise it walks again.  The list is then filtered
+// per group (the particles within reach of the group's box) and per particle exactly as a
+// fresh list: the neighbour lists, in tree order, and so the results, are bitwise the same.
+struct NeighbourCache {
+  static constexpr double kMargin = 1.2;
+  const void* tree = nullptr;            // the tree of the density() call (nodes' address)
+  std::size_t nnodes = 0;
+  std::vector<int> work;                 // the groups solved (indices into Octree::groups())
+  std::vector<double> node_support;      // each node's hsupport at the density walk
+  std::vector<std::vector<int>> ranges;  // per tree group: begin, end, begin, end, ...
+  std::vector<double> radius;            // per tree group: the walk's radius
+  bool ready = false;                    // filled by density(), not yet used by forces()
+  std::int64_t used = 0, walked = 0;     // force-loop groups served from the cache / walked
+  void release() {
+    *this = NeighbourCache{used, walked};
+  }
+  NeighbourCache() = default;
+  NeighbourCache(std::int64_t u, std::int64_t w) : used(u), walked(w) {}
+};
 // The kernel's w, w', softened potential and force polynomials (Kernel::pair_segments) as
 // plain arrays, for the vectorised pair loops (sph/hydro_simd.inc).
 struct KernelPolys {
@@ -133,7 +159,15 @@ class Hydro {
   void release_buffers() const {
     records_.clear();
     records_.shrink_to_fit();
+    cache_.release();
   }
+
+  // The neighbour cache between density() and forces() (hydro_detail::NeighbourCache): on
+  // by default; off, forces() always walks the tree (tests and benchmarks compare the two).
+  void set_neighbour_cache(bool on) const { cache_on_ = on; }
+  // Force-loop groups served from the cache and walked again, since construction.
+  std::int64_t cache_used() const { return cache_.used; }
+  std::int64_t cache_walked() const { return cache_.walked; }
 
   const HydroSettings& settings() const { return s_; }
   const Kernel& kernel() const { return kernel_; }
@@ -146,6 +180,8 @@ class Hydro {
   hydro_detail::KernelPolys polys_;  // the kernel's polynomials for the vectorised pair loops
   // Per-particle records of the force loop, kept between calls (block steps call it often).
   mutable std::vector<hydro_detail::ForceRecord> records_;
+  mutable hydro_detail::NeighbourCache cache_;
+  mutable bool cache_on_ = true;
 };
 
 }  // namespace emden

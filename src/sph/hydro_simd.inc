@@ -2,7 +2,7 @@
 // namespace and (for AVX2 / AVX-512) a `#pragma GCC target` region, as gravity_simd.inc.
 //
 // Requires from the includer: hydro_detail::KernelPolys, CandidateBlock, Image, NearList,
-// DensitySums, PairList, NearSelectFn,
+// DensitySums, PairList, NearSelectFn, BoxSelectFn,
 // ForceTarget, DensitySumsFn, ForceTermsFn, Vec3, the
 // kernel shapes ShapeAt<0..kShapes-1>::type, and EMDEN_SIMD_MAX (2, 4 or 8).
 //
@@ -174,6 +174,45 @@ int near_select(const CandidateBlock& b, const double* supp2, const Vec3& xi, co
     } else {
       bits = mask_bits(r2 < lim, tag);
     }
+    if (k + W > b.n) bits &= (1u << (b.n - k)) - 1;  // (padding lanes)
+#if EMDEN_SIMD_MAX >= 8
+    _mm512_mask_compressstoreu_epi32(out + m, static_cast<__mmask16>(bits),
+                                     _mm512_add_epi32(_mm512_set1_epi32(k),
+                                                      _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0)));
+    m += __builtin_popcount(bits);
+#else
+    for (int l = 0; l < W; ++l) {
+      out[m] = k + l;
+      m += (bits >> l) & 1u;
+    }
+#endif
+  }
+  return m;
+}
+
+// The candidates of block b that may lie within reach of a point of the box [lo, hi] (open
+// boundaries): squared distance to the box below r2max or, with supp2, below supp2[k].  The
+// rounded distance to the box is at most the rounded r^2 of near_select for any point of
+// the box (each rounded gap, max(0, lo - x, x - hi), is at most the rounded |x_i - x_j| on
+// its axis, and squares and sums round monotonically), so with the pair tests' own limits
+// no candidate a pair test would take is dropped.  Block indices into out, in order.
+int box_select(const CandidateBlock& b, const double* supp2, const Vec3& lo, const Vec3& hi, double r2max, int* out) {
+  using V = VW;
+  constexpr int W = vlanes<V>();
+  V* const tag = nullptr;
+  const V lx = vset<V>(lo.x), ly = vset<V>(lo.y), lz = vset<V>(lo.z);
+  const V ux = vset<V>(hi.x), uy = vset<V>(hi.y), uz = vset<V>(hi.z);
+  const V lim = vset<V>(r2max), zero = vset<V>(0.0);
+  auto gap = [&](V x, V l, V u) {
+    const V a = l - x, c = x - u;
+    const V m = a < c ? c : a;  // std::max(a, c)
+    return zero < m ? m : zero;  // std::max(0.0, .)
+  };
+  int m = 0;
+  for (int k = 0; k < b.n; k += W) {
+    const V gx = gap(vload<V>(&b.x[k]), lx, ux), gy = gap(vload<V>(&b.y[k]), ly, uy), gz = gap(vload<V>(&b.z[k]), lz, uz);
+    const V d2 = gx * gx + gy * gy + gz * gz;
+    unsigned bits = supp2 ? mask_bits((d2 < lim) | (d2 < vload<V>(&supp2[k])), tag) : mask_bits(d2 < lim, tag);
     if (k + W > b.n) bits &= (1u << (b.n - k)) - 1;  // (padding lanes)
 #if EMDEN_SIMD_MAX >= 8
     _mm512_mask_compressstoreu_epi32(out + m, static_cast<__mmask16>(bits),

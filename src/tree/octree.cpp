@@ -263,12 +263,12 @@ double Octree::dist2_box_box(const Vec3& amin, const Vec3& amax, const TreeNode&
 }
 
 void Octree::candidates(const Vec3& gmin, const Vec3& gmax, double radius, bool symmetric,
-                        std::vector<int>& out) const {
+                        std::vector<int>& out, double support_scale) const {
   const int nn = static_cast<int>(nodes_.size());
   int i = 0;
   while (i < nn) {
     const TreeNode& n = nodes_[i];
-    const double r = symmetric ? std::max(radius, n.hsupport) : radius;
+    const double r = symmetric ? std::max(radius, support_scale * n.hsupport) : radius;
     if (dist2_box_box(gmin, gmax, n) >= r * r) {
       i = n.next;
     } else if (n.leaf) {

@@ -35,6 +35,9 @@ struct alignas(64) CandidateBatch {
   double gmin[3][kLanes], gmax[3][kLanes];
   double radius[kLanes];
   unsigned live = 0;  // lanes holding a group
+  // symmetric searches: a node is taken within support_scale x its support radius (the
+  // density loop searches with a margin, so that its lists serve the force loop too)
+  double support_scale = 1.0;
   // (set by candidates_batch from the tree's box)
   bool periodic = false;
   double L[3] = {0, 0, 0};
@@ -86,9 +89,10 @@ class Octree {
 
   // Appends to `out` every particle index j in nodes whose box lies within `radius` of the
   // group box [gmin, gmax].  With `symmetric`, a node is also taken when the group lies
-  // within the node's own support radius (so j's with zeta h_j > radius are found too).
+  // within support_scale x the node's own support radius (so j's with zeta h_j > radius are
+  // found too).
   void candidates(const Vec3& gmin, const Vec3& gmax, double radius, bool symmetric,
-                  std::vector<int>& out) const;
+                  std::vector<int>& out, double support_scale = 1.0) const;
 
   // candidates() for each live lane of `b`, into out[lane] (appended), in one walk; the
   // same lists, in the same order (octree_simd.inc).  `b` is taken by value: the box's

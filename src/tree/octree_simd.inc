@@ -15,7 +15,7 @@
 __attribute__((noinline)) void candidates_batch(const TreeNode* nodes, int nn, const CandidateBatch& B, bool symmetric,
                                                 std::vector<int>* out) {
   static_assert(CandidateBatch::kLanes == 8, "one 8-lane vector per batch");
-  vd8l gmin[3], gmax[3], L[3], rad, zero;
+  vd8l gmin[3], gmax[3], L[3], rad, zero, scale;
   for (int k = 0; k < 3; ++k) {
     __builtin_memcpy(&gmin[k], B.gmin[k], sizeof(vd8l));
     __builtin_memcpy(&gmax[k], B.gmax[k], sizeof(vd8l));
@@ -23,6 +23,7 @@ __attribute__((noinline)) void candidates_batch(const TreeNode* nodes, int nn, c
   }
   __builtin_memcpy(&rad, B.radius, sizeof rad);
   splat8(zero, 0.0);
+  splat8(scale, B.support_scale);
   struct Frame {
     int end;
     unsigned mask;
@@ -58,7 +59,8 @@ __attribute__((noinline)) void candidates_batch(const TreeNode* nodes, int nn, c
     if (symmetric) {
       vd8l hs;
       splat8(hs, n.hsupport);
-      r = rad < hs ? hs : rad;  // std::max(radius, hsupport)
+      hs = scale * hs;
+      r = rad < hs ? hs : rad;  // std::max(radius, support_scale * hsupport)
     }
     const unsigned reach = ~lane_bits8(d2 >= r * r) & mask;
     if (n.leaf) {

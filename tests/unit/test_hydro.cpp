@@ -313,3 +313,62 @@ TEST(Hydro, ConservesWithMorrisMonaghanNoConductivityOpen) { check_conservation(
 TEST(Hydro, ConservesEnergyAndMomentumExactlyOpen) { check_conservation(false, "cd", true, false); }
 TEST(Hydro, ConservesWithMorrisMonaghanAndBalsara) { check_conservation(false, "mm", true, true); }
 TEST(Hydro, ConservesWithFixedViscosityNoConductivity) { check_conservation(true, "none", false, false); }
+
+TEST(Hydro, NeighbourCacheGivesTheForcesOfAFreshWalkBitForBit) {
+  // forces() takes each group's candidates from the density walk when they still cover a
+  // fresh symmetric walk (hydro_detail::NeighbourCache).  With and without the cache the
+  // force loop must give the same bits: every particle (one global step), a random half of
+  // them (block steps: the density walk and the force loop then cover the active ones only),
+  // and after h has grown past the walk's margin for a few particles (the cache must refuse
+  // its lists and walk again; a list that missed a neighbour changes the sums).
+  for (bool periodic : {false, true})
+    for (int variant = 0; variant < 3; ++variant) {
+      HydroSetup s;
+      s.hs.gravity_grad_h = true;
+      Particles base = periodic ? lattice(12, 1.0, 0.9, 31) : clustered(3000, 31);
+      std::vector<unsigned char> active(base.size(), 1);
+      std::vector<double> dt(base.size(), 1e-3);
+      std::mt19937_64 rng(77);
+      if (variant == 1)
+        for (auto& a : active) a = rng() % 2;
+      ActiveSet act;
+      act.active = active.data();
+      act.dt = dt.data();
+      Particles out[2];
+      std::int64_t used[2] = {0, 0}, walked[2] = {0, 0};
+      for (int cached = 0; cached < 2; ++cached) {
+        Particles p = base;
+        Hydro hydro(s.kernel, s.eos, s.hs);
+        hydro.set_neighbour_cache(cached == 1);
+        Octree tree;
+        tree.build(p, periodic ? unit_box() : Box{}, s.kernel.support());
+        hydro.density(p, tree, 0.0);  // every particle's h solved once
+        hydro.density(p, tree, 0.0, variant == 1 ? &act : nullptr);
+        if (variant == 2) {  // a few supports grow 1.5x (past the 1.2x margin) after the walk
+          for (std::size_t i = 0; i < p.size(); i += 97) p.h[i] *= 1.5;
+          tree.refit(p, s.kernel.support());
+        }
+        hydro.forces(p, tree, variant == 1 ? &act : nullptr);
+        used[cached] = hydro.cache_used();
+        walked[cached] = hydro.cache_walked();
+        out[cached] = p;
+      }
+      const std::string what = std::string(periodic ? "periodic" : "open") + " variant " + std::to_string(variant);
+      EXPECT_EQ(used[0], 0) << what;
+      if (variant == 2) {
+        EXPECT_EQ(used[1], 0) << what;  // refused: the lists may miss a neighbour
+        EXPECT_EQ(walked[1], walked[0]) << what;
+      } else {
+        EXPECT_EQ(walked[1], 0) << what;  // every group from the cache
+        EXPECT_EQ(used[1], walked[0]) << what;
+        EXPECT_GT(used[1], 10) << what;
+      }
+      for (std::size_t i = 0; i < base.size(); ++i) {
+        if (variant == 1 && !active[i]) continue;
+        for (int k = 0; k < 3; ++k) ASSERT_EQ(out[1].acc[i][k], out[0].acc[i][k]) << what << " particle " << i;
+        ASSERT_EQ(out[1].acc_grav[i].x, out[0].acc_grav[i].x) << what;
+        ASSERT_EQ(out[1].dudt[i], out[0].dudt[i]) << what;
+        ASSERT_EQ(out[1].vsig_max[i], out[0].vsig_max[i]) << what;
+      }
+    }
+}

@@ -141,10 +141,12 @@ TEST(Tree, BatchedCandidateWalkGivesEveryGroupTheListOfItsOwnWalk) {
       for (double& r : radius) r = 0.01 + 0.2 * U(rng) * U(rng);
       for (int level = 0; level <= simd::max_level(); ++level) {
         simd::set_level(level);
-        for (bool symmetric : {false, true}) {
+        for (double scale : {0.0, 1.0, 1.3}) {  // 0: not symmetric; else the support's scale
+          const bool symmetric = scale > 0.0;
           for (int lanes : {1, 5, 8}) {
             for (std::size_t g0 = 0; g0 < groups.size(); g0 += lanes) {
               CandidateBatch b;
+              if (symmetric) b.support_scale = scale;
               std::vector<int> out[CandidateBatch::kLanes];
               const std::size_t g1 = std::min(groups.size(), g0 + lanes);
               for (std::size_t g = g0; g < g0 + CandidateBatch::kLanes; ++g) {
@@ -162,9 +164,9 @@ TEST(Tree, BatchedCandidateWalkGivesEveryGroupTheListOfItsOwnWalk) {
                 }
                 const TreeNode& n = tree.nodes()[groups[g]];
                 std::vector<int> ref;
-                tree.candidates(n.bmin, n.bmax, radius[g], symmetric, ref);
+                tree.candidates(n.bmin, n.bmax, radius[g], symmetric, ref, symmetric ? scale : 1.0);
                 ASSERT_EQ(out[g - g0], ref) << "group " << g << " level " << level << " lanes " << lanes
-                                            << " periodic " << periodic << " symmetric " << symmetric;
+                                            << " periodic " << periodic << " support scale " << scale;
                 ++compared;
               }
             }
