@@ -249,6 +249,36 @@ inline void soft_pair_push(const SoftContext& c, Targets& T, int t, int j) {
   S.j[k] = j;
 }
 
+// The possibly softened leaves of one group (its list's soft_leaves) as arrays, padded to
+// whole vectors, for the per-subblock test of which of them are Newtonian for all of the
+// subblock's targets (classify_leaves in gravity_simd.inc).
+struct SoftLeaves {
+  std::vector<double> lo[3], hi[3], rsoft;
+  std::vector<int> begin, end;
+  std::vector<unsigned char> newton;  // classify_leaves' answer per leaf
+  int n = 0;
+  void fill(const gravity_detail::WalkNode* walk, const std::vector<int>& leaves) {
+    n = static_cast<int>(leaves.size());
+    const std::size_t cap = static_cast<std::size_t>(n) + 8;
+    for (int a = 0; a < 3; ++a) lo[a].resize(cap), hi[a].resize(cap);
+    rsoft.resize(cap);
+    begin.resize(cap);
+    end.resize(cap);
+    newton.resize(cap);
+    for (int k = 0; k < n; ++k) {
+      const gravity_detail::WalkNode& nd = walk[leaves[k]];
+      for (int a = 0; a < 3; ++a) lo[a][k] = nd.bmin[a], hi[a][k] = nd.bmax[a];
+      rsoft[k] = nd.rsoft;
+      begin[k] = nd.begin;
+      end[k] = nd.begin + nd.count;
+    }
+    for (std::size_t k = n; k < cap; ++k) {  // padding: defined values, never read back
+      for (int a = 0; a < 3; ++a) lo[a][k] = hi[a][k] = 0.0;
+      rsoft[k] = 0.0;
+    }
+  }
+};
+
 // Accumulates the queued pairs (S.f, S.ph evaluated) into the targets' softened sums, in
 // queue order, and empties the queue.  Coincident pairs (r2 = 0) take the scalar path.
 // Called from every SIMD copy, never inlined into them, so this scalar arithmetic is the
@@ -317,18 +347,19 @@ struct SimdOps {
   void (*multipoles)(const double*, int, const int*, int, Targets&);
   void (*octupoles)(const double*, int, const int*, int, Targets&);
   void (*walk)(const gravity_detail::WalkNode*, int, const WalkBatch&, double, gravity_detail::Lists*);
+  void (*classify)(SoftLeaves&, const Vec3&, const Vec3&, double);
 };
 
 SimdOps simd_ops() {
 #if EMDEN_MULTI_ISA
   const int level = simd::level();
   if (level >= 2) return {gravity_simd_avx512::newton, gravity_simd_avx512::soft, gravity_simd_avx512::multipoles,
-          gravity_simd_avx512::octupoles, gravity_simd_avx512::walk_batch};
+          gravity_simd_avx512::octupoles, gravity_simd_avx512::walk_batch, gravity_simd_avx512::classify_leaves};
   if (level == 1) return {gravity_simd_avx2::newton, gravity_simd_avx2::soft, gravity_simd_avx2::multipoles,
-          gravity_simd_avx2::octupoles, gravity_simd_avx2::walk_batch};
+          gravity_simd_avx2::octupoles, gravity_simd_avx2::walk_batch, gravity_simd_avx2::classify_leaves};
 #endif
   return {gravity_simd_base::newton, gravity_simd_base::soft, gravity_simd_base::multipoles,
-          gravity_simd_base::octupoles, gravity_simd_base::walk_batch};
+          gravity_simd_base::octupoles, gravity_simd_base::walk_batch, gravity_simd_base::classify_leaves};
 }
 
 }  // namespace
@@ -699,6 +730,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
     gravity_detail::Lists* lists = &lists_[kLanes * omp_get_thread_num()];
     Targets T;
     T.sp.n = 0;
+    SoftLeaves SL;
     WalkBatch B;
     std::vector<int> lane_targets[kLanes];  // each group's particles that get forces
     for (auto& v : lane_targets) v.reserve(kGroup);
@@ -757,6 +789,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
         for (int leaf : L.soft_leaves) n_soft += walk[leaf].count;
         const int nr_newton = static_cast<int>(L.newton.size() / 2);
         const int n_mp = static_cast<int>(L.nodes.size());
+        SL.fill(walk, L.soft_leaves);
         for (int b = 0; b < nt; b += kChunk) {
           T.n = std::min(kChunk, nt - b);
           for (int t = 0; t < T.n + 8; ++t) {
@@ -787,12 +820,8 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
             const double srs = zeta_ * hmax;
             L.sub_newton.clear();
             L.sub_soft.clear();
-            for (int leaf : L.soft_leaves) {
-              const gravity_detail::WalkNode& nd = walk[leaf];
-              const double db2 = box_box_d2(smin, smax, nd.bmin, nd.bmax);
-              const double rs = std::max(srs, nd.rsoft);
-              push_range(db2 > 0 && db2 >= rs * rs ? L.sub_newton : L.sub_soft, nd.begin, nd.begin + nd.count);
-            }
+            ops.classify(SL, smin, smax, srs);  // SL.newton[k]: leaf k Newtonian for the subblock
+            for (int k = 0; k < SL.n; ++k) push_range(SL.newton[k] ? L.sub_newton : L.sub_soft, SL.begin[k], SL.end[k]);
             ops.newton(pos, mass, L.sub_newton.data(), static_cast<int>(L.sub_newton.size() / 2), T, s0, s1);
             ops.soft(sc, L.sub_soft.data(), static_cast<int>(L.sub_soft.size() / 2), T, s0, s1);
           }

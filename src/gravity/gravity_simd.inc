@@ -3,6 +3,7 @@
 // headers are included here: everything the loops use is compiled for the region's target.
 //
 // Requires from the includer: structs Targets, SoftPairs, SoftContext, SoftKernel, WalkBatch,
+// SoftLeaves, Vec3,
 // soft_pair_push, soft_pairs_accumulate, push_range, kMinMultipole, and
 // EMDEN_SIMD_MAX = the widest vector in doubles (2, 4 or 8) that the region may use.
 //
@@ -371,6 +372,38 @@ inline void cover(int t, int n, Block block) {
 #endif
     block(vd2{}, t);
     t += 2;
+  }
+}
+
+// Which possibly softened leaves are Newtonian for every target of a subblock with box
+// [smin, smax] and largest softening radius srs (Gravity::compute): L.newton[k] = 1 when the
+// box distance d2 > 0 and d2 >= max(srs, rsoft_k)^2.  The operations of box_box_d2 and of
+// the std::max calls, in their order, lane by lane, so the answer is the scalar test's.
+void classify_leaves(SoftLeaves& L, const Vec3& smin, const Vec3& smax, double srs) {
+#if EMDEN_SIMD_MAX >= 8
+  using V = vd8;
+#elif EMDEN_SIMD_MAX >= 4
+  using V = vd4;
+#else
+  using V = vd2;
+#endif
+  constexpr int W = sizeof(V) / sizeof(double);
+  V* const tag = nullptr;
+  const V zero = vset<V>(0.0), rs0 = vset<V>(srs);
+  V amin[3], amax[3];
+  for (int a = 0; a < 3; ++a) amin[a] = vset<V>(smin[a]), amax[a] = vset<V>(smax[a]);
+  for (int k = 0; k < L.n; k += W) {
+    V d2 = zero;
+    for (int a = 0; a < 3; ++a) {
+      const V x = vload<V>(&L.lo[a][k]) - amax[a], y = amin[a] - vload<V>(&L.hi[a][k]);
+      const V m = x < y ? y : x;        // std::max(bmin - amax, amin - bmax)
+      const V g = zero < m ? m : zero;  // std::max(0.0, .)
+      d2 = d2 + g * g;
+    }
+    const V rk = vload<V>(&L.rsoft[k]);
+    const V rs = rs0 < rk ? rk : rs0;  // std::max(srs, rsoft)
+    const unsigned bits = mask_bits((d2 > zero) & (d2 >= rs * rs), tag);
+    for (int l = 0; l < W; ++l) L.newton[k + l] = static_cast<unsigned char>((bits >> l) & 1u);
   }
 }
 

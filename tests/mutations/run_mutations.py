@@ -187,6 +187,19 @@ MUTATIONS = [
      "return k >= kSpan ? t1 : t0 + (t1 - t0) * (static_cast<double>(k) / static_cast<double>(kSpan));",
      "return t0 + (t1 - t0) * (static_cast<double>(k) / static_cast<double>(kSpan)) * (1 + 1e-9);",
      "block steps: the integer time line's times off (output times not hit exactly)"),
+    # --- the neighbour cache between the density and force loops
+    ("cache_box_cut_without_neighbour_support", "src/sph/hydro_simd.inc",
+     "unsigned bits = supp2 ? mask_bits((d2 < lim) | (d2 < vload<V>(&supp2[k])), tag) : mask_bits(d2 < lim, tag);",
+     "unsigned bits = mask_bits(d2 < lim, tag);",
+     "neighbour cache: the group's list cut without the j's own support (pairs with h_j > h_i lost)"),
+    ("cache_support_growth_ignored", "src/sph/hydro.cpp",
+     "use_cache = tree.nodes()[k].hsupport <= NeighbourCache::kMargin * cache.node_support[k];",
+     "use_cache = tree.nodes()[k].hsupport <= 1e9 * cache.node_support[k];",
+     "neighbour cache: lists used although supports grew past the density walk's margin"),
+    ("cache_density_walk_not_symmetric", "src/sph/hydro.cpp",
+     "tree.candidates_batch(batch, cache_on_, lane_cand);",
+     "tree.candidates_batch(batch, false, lane_cand);",
+     "neighbour cache: the density walk (whose lists the force loop takes) misses the j with zeta h_j beyond the group's radius"),
 
 ]
 
