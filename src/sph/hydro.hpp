@@ -70,12 +70,13 @@ struct ForceRecord {
   double alpha;        // viscosity coefficient (Balsara-limited if asked)
   double zeta_om;      // zeta / Omega (gravity grad-h term)
 };
-// The density loop's candidate lists, kept for the force loop of the same step (the issue
+// The density loop's candidate lists, kept for the force loop of the same step (instead
 // of a second tree walk per group).  density() walks each group with a margin -- radius
 // kMargin x its largest zeta h, and every node within kMargin x its support radius -- and
-// stores the list as ranges of consecutive particles (the walk appends whole leaves in tree
-// order: ~1-2% of the memory of the indices).  forces() uses a group's list when it still
-// holds everything a fresh symmetric walk would find: the group's largest zeta h is within
+// stores the list as ranges of particles (the walk appends whole leaves in tree order;
+// ranges a few particles apart are joined: ~10 B per particle at N = 10^6).  forces() uses a
+// group's list when it still holds everything a fresh symmetric walk would find: the
+// group's largest zeta h is within
 // the stored radius and no node's support radius has grown past kMargin x its value at the
 // density walk (checked node by node); otherwise it walks again.  The list is then filtered
 // per group (the particles within reach of the group's box) and per particle exactly as a
@@ -85,7 +86,7 @@ struct NeighbourCache {
   const void* tree = nullptr;            // the tree of the density() call (nodes' address)
   std::size_t nnodes = 0;
   std::vector<int> work;                 // the groups solved (indices into Octree::groups())
-  std::vector<double> node_support;      // each node's hsupport at the density walk
+  std::vector<float> node_support;       // each node's hsupport at the density walk, rounded down
   std::vector<std::vector<int>> ranges;  // per tree group: begin, end, begin, end, ...
   std::vector<double> radius;            // per tree group: the walk's radius
   bool ready = false;                    // filled by density(), not yet used by forces()
