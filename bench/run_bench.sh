@@ -34,7 +34,8 @@ for t in 1 2; do
 done
 rm -rf "$d"
 echo
-echo "== whole run to t = 0.8: block time steps against the global step (BENCH_BLOCK_N, default 2e4)"
+echo "== whole runs: Evrard N = 10^5 to t = 0.8 and N = 10^4 to t = 3, block time steps against the global step"
+echo "   (BENCH_WHOLE, default \"1e5:0.8 1e4:3\"; the global-step run at 10^5 takes ~5 min; bench/results.json)"
 ${PYTHON:-/usr/bin/python3} bench/block_vs_global.py
 echo
 echo "== whole run scaling: Evrard collapse, µs per particle update vs N and threads (bench/results.json)"

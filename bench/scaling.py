@@ -102,6 +102,13 @@ def main():
         "steps": steps,
         "runs": runs,
     }
+    try:  # keep what the whole-run benchmark (block_vs_global.py) wrote there
+        with open(out) as f:
+            old = json.load(f)
+        if "whole_runs" in old:
+            result["whole_runs"] = old["whole_runs"]
+    except (OSError, ValueError):
+        pass
     with open(out, "w") as f:
         json.dump(result, f, indent=1)
     print()
