@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "domain/work_range.hpp"
@@ -76,9 +77,9 @@ struct ForceRecord {
 // stores the list as ranges of particles (the walk appends whole leaves in tree order;
 // ranges a few particles apart are joined: ~10 B per particle at N = 10^6).  forces() uses a
 // group's list when it still holds everything a fresh symmetric walk would find: the
-// group's largest zeta h is within
-// the stored radius and no node's support radius has grown past kMargin x its value at the
-// density walk (checked node by node); otherwise it walks again.  The list is then filtered
+// group's largest zeta h is within the stored radius and no node's support radius has grown
+// past kMargin x its value at the density walk (checked node by node); otherwise it walks
+// again.  The list is then filtered
 // per group (the particles within reach of the group's box) and per particle exactly as a
 // fresh list: the neighbour lists, in tree order, and so the results, are bitwise the same.
 struct NeighbourCache {
@@ -91,11 +92,12 @@ struct NeighbourCache {
   std::vector<double> radius;            // per tree group: the walk's radius
   bool ready = false;                    // filled by density(), not yet used by forces()
   std::int64_t used = 0, walked = 0;     // force-loop groups served from the cache / walked
-  void release() {
-    *this = NeighbourCache{used, walked};
+  void release() {  // frees the lists; the counters stay
+    NeighbourCache empty;
+    empty.used = used;
+    empty.walked = walked;
+    *this = std::move(empty);
   }
-  NeighbourCache() = default;
-  NeighbourCache(std::int64_t u, std::int64_t w) : used(u), walked(w) {}
 };
 // The kernel's w, w', softened potential and force polynomials (Kernel::pair_segments) as
 // plain arrays, for the vectorised pair loops (sph/hydro_simd.inc).

@@ -143,6 +143,24 @@ DensitySums density_sums(const hydro_detail::KernelPolys& K, NearList& nl, const
   return s;
 }
 
+// Appends k + l for each set bit l of `bits` to out[m..] (in lane order); the new count.
+// (AVX-512: one compress-store of the indices; the others branch-free.)
+template <int W>
+inline int store_selected(int* out, int m, int k, unsigned bits) {
+#if EMDEN_SIMD_MAX >= 8
+  _mm512_mask_compressstoreu_epi32(out + m, static_cast<__mmask16>(bits),
+                                   _mm512_add_epi32(_mm512_set1_epi32(k),
+                                                    _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0)));
+  return m + __builtin_popcount(bits);
+#else
+  for (int l = 0; l < W; ++l) {
+    out[m] = k + l;
+    m += (bits >> l) & 1u;
+  }
+  return m;
+#endif
+}
+
 // The candidates k of block b near x_i, in increasing k, into out (room for b.n + 8):
 //   density (kForces false): r_ik^2 < r2max;
 //   forces: r_ik^2 < r2max or r_ik^2 < supp2[k] (the neighbour's own support), and
@@ -175,17 +193,7 @@ int near_select(const CandidateBlock& b, const double* supp2, const Vec3& xi, co
       bits = mask_bits(r2 < lim, tag);
     }
     if (k + W > b.n) bits &= (1u << (b.n - k)) - 1;  // (padding lanes)
-#if EMDEN_SIMD_MAX >= 8
-    _mm512_mask_compressstoreu_epi32(out + m, static_cast<__mmask16>(bits),
-                                     _mm512_add_epi32(_mm512_set1_epi32(k),
-                                                      _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0)));
-    m += __builtin_popcount(bits);
-#else
-    for (int l = 0; l < W; ++l) {
-      out[m] = k + l;
-      m += (bits >> l) & 1u;
-    }
-#endif
+    m = store_selected<W>(out, m, k, bits);
   }
   return m;
 }
@@ -214,17 +222,7 @@ int box_select(const CandidateBlock& b, const double* supp2, const Vec3& lo, con
     const V d2 = gx * gx + gy * gy + gz * gz;
     unsigned bits = supp2 ? mask_bits((d2 < lim) | (d2 < vload<V>(&supp2[k])), tag) : mask_bits(d2 < lim, tag);
     if (k + W > b.n) bits &= (1u << (b.n - k)) - 1;  // (padding lanes)
-#if EMDEN_SIMD_MAX >= 8
-    _mm512_mask_compressstoreu_epi32(out + m, static_cast<__mmask16>(bits),
-                                     _mm512_add_epi32(_mm512_set1_epi32(k),
-                                                      _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0)));
-    m += __builtin_popcount(bits);
-#else
-    for (int l = 0; l < W; ++l) {
-      out[m] = k + l;
-      m += (bits >> l) & 1u;
-    }
-#endif
+    m = store_selected<W>(out, m, k, bits);
   }
   return m;
 }
