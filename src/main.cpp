@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
@@ -133,7 +134,7 @@ int main(int argc, char** argv) {
   // files and prints (the other ranks' output would repeat its lines).
   emden::Comm::init(&argc, &argv);
   const emden::Comm comm = emden::Comm::world();
-  if (!comm.root()) {
+  if (!comm.root() && !std::getenv("EMDEN_ALL_RANKS_PRINT")) {  // (set: every rank prints, for debugging)
     if (!std::freopen("/dev/null", "w", stdout) || !std::freopen("/dev/null", "w", stderr)) emden::Comm::abort_all(1);
   }
   const int status = run_main(argc, argv);

@@ -15,6 +15,9 @@ struct WorkRange {
   // If set: each loop adds the wall seconds it spent on a particle here (its group's time
   // shared by the group's computed particles), the measured cost divide_work balances.
   double* cost = nullptr;
+  // If set: only the tree groups g (indices into Octree::groups()) with only_groups[g] != 0
+  // (a loop's second pass over the groups its first could not complete on a distributed tree).
+  const unsigned char* only_groups = nullptr;
   bool has(std::size_t i) const { return i >= begin && i < end; }
   bool whole(std::size_t n) const { return begin == 0 && end >= n; }
 };

@@ -125,6 +125,24 @@ inline void push_range(std::vector<int>& v, int begin, int end) {
   }
 }
 
+// A node taken as particles whose particles this rank does not hold as one range (a
+// distributed tree, Octree::kAbsent): its leaves' ranges in tree order, the same particles
+// in the same order, where they are all held; else the node is absent (Domain fetches it).
+inline void push_absent(const gravity_detail::WalkNode* walk, int node, gravity_detail::Lists& L) {
+  const gravity_detail::WalkNode& nd = walk[node];
+  if (!(nd.flags & gravity_detail::WalkNode::kLeaf)) {
+    bool held = true;
+    for (int k = node + 1; k < nd.next && held; ++k)
+      if ((walk[k].flags & gravity_detail::WalkNode::kLeaf) && walk[k].begin < 0) held = false;
+    if (held) {
+      for (int k = node + 1; k < nd.next; ++k)
+        if (walk[k].flags & gravity_detail::WalkNode::kLeaf) push_range(L.newton, walk[k].begin, walk[k].begin + walk[k].count);
+      return;
+    }
+  }
+  L.absent.push_back(node);
+}
+
 // Up to kLanes target groups walked together, one SIMD lane each (walk_batch in
 // gravity_simd.inc): each group's bounding box, softening radius and criterion.
 struct alignas(64) WalkBatch {
@@ -182,13 +200,15 @@ void walk_one_group(const gravity_detail::WalkNode* walk, int nnodes, const Walk
         L.nodes.push_back(i);
         i = nd.next;
       } else if (accept || leaf) {
-        push_range(L.newton, nd.begin, nd.begin + nd.count);
+        if (nd.begin < 0) push_absent(walk, i, L);  // (Octree::kAbsent: not held here as one range)
+        else push_range(L.newton, nd.begin, nd.begin + nd.count);
         i = nd.next;
       } else {
         ++i;
       }
     } else if (leaf) {
-      L.soft_leaves.push_back(i);
+      if (nd.begin < 0) L.absent.push_back(i);
+      else L.soft_leaves.push_back(i);
       i = nd.next;
     } else {
       ++i;
@@ -218,6 +238,7 @@ struct alignas(64) Targets {
 };
 
 using gravity_detail::SoftKernel;
+using gravity_detail::Shift;
 
 // What the softened pairs need besides the targets.
 struct SoftContext {
@@ -419,21 +440,19 @@ inline double trace_part(const double t[3], int a, int b, int c) {
 }
 }  // namespace
 
-void Gravity::compute_moments(const Particles& p, const Octree& tree, const double* eps) {
+void Gravity::compute_moments(const Particles& p, const Octree& tree, const double* eps, int l0, int l1,
+                              const LeafExchange* exchange) {
   const std::vector<TreeNode>& nodes = tree.nodes();
+  const std::vector<int>& leaves = tree.leaves();
   const int S = mom_stride_;
   const bool octupole = s_.order >= 3;
   moments_.resize(nodes.size() * S);
   walk_.resize(nodes.size());
-  // Order 3: what the parent needs besides a node's moments to shift them (the trace vector
-  // T_a = O_abb of the raw octupole and s2 = sum m d^2), on a stack: in a reverse pre-order
-  // sweep a node's children are the last ones finished, the first child on top.
-  struct Shift {
-    double t[3], s2;
-  };
-  // One node from its particles or its children (done before it); child_shift(c) hands
-  // over child c's Shift, push(Shift) passes this node's on.
-  auto one_node = [&](std::size_t ii, auto&& child_shift, auto&& push) {
+  // Order 3: what the parent needs besides a node's moments to shift them: the trace vector
+  // T_a = O_abb of the raw octupole and s2 = sum m d^2, per node.
+  shift_.resize(octupole ? nodes.size() : 0);
+  // One node's moments from its particles (a leaf) or its children (done before it).
+  auto one_node = [&](std::size_t ii) {
     const TreeNode& n = nodes[ii];
     double* M = moments_.data() + ii * S;
     double m = 0, cx = 0, cy = 0, cz = 0, rs = 0;
@@ -492,6 +511,7 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree, const doub
     M[2] = cz;
     M[kMass] = m;
     for (int k = 0; k < 6; ++k) M[kQuad + k] = q[k];
+    walk_[ii].rsoft = rs;
     if (octupole) {
       // Raw third moments O_abc = sum m d_a d_b d_c about the COM and s2 = sum m d^2: from
       // the particles in a leaf; otherwise shifted from each child's (raw second moments
@@ -510,7 +530,7 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree, const doub
       } else {
         for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes[c].next) {
           const double* C = moments_.data() + static_cast<std::size_t>(c) * S;
-          const Shift sh = child_shift(c);
+          const Shift& sh = shift_[c];
           const double mc = C[kMass], s2c = sh.s2;
           const double D[3] = {C[0] - cx, C[1] - cy, C[2] - cz};
           double sc[6];
@@ -534,15 +554,20 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree, const doub
         const int a = kOct[k][0], b = kOct[k][1], e = kOct[k][2];
         M[kOct3 + k] = o[k] - 0.2 * trace_part(t, a, b, e);
       }
-      push(Shift{{t[0], t[1], t[2]}, s2});
+      shift_[ii] = Shift{{t[0], t[1], t[2]}, s2};
     }
+  };
+  // What the walk reads of a node, from its moments.
+  auto walk_node = [&](std::size_t ii) {
+    const TreeNode& n = nodes[ii];
+    const double* M = moments_.data() + ii * S;
+    const double m = M[kMass];
     double l2 = 0;
     if (node_size_ == NodeSize::CellSide) {
       l2 = 4 * n.half * n.half;
     } else {
-      const double c[3] = {cx, cy, cz};
       for (int k = 0; k < 3; ++k) {
-        const double e = std::max(std::abs(c[k] - n.bmin[k]), std::abs(n.bmax[k] - c[k]));
+        const double e = std::max(std::abs(M[k] - n.bmin[k]), std::abs(n.bmax[k] - M[k]));
         l2 += e * e;
       }
       l2 *= 4;
@@ -554,17 +579,39 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree, const doub
       w.com[k] = M[k];
     }
     w.l2 = l2;
-    w.rsoft = rs;
     w.gml2 = s_.G * m * l2;
     w.next = n.next;
     w.begin = n.begin;
     w.count = n.count;
     w.flags = (n.leaf ? gravity_detail::WalkNode::kLeaf : 0) | (m > 0 ? 0 : gravity_detail::WalkNode::kMassless);
   };
-  // Subtrees of at most `cut` particles are independent: swept in parallel, each with its
-  // own stack, their roots' Shifts kept; then the nodes above them, serially.  Every node
-  // does the same arithmetic in either sweep, so the moments do not depend on the threads.
   const int nn = static_cast<int>(nodes.size());
+  // ---- the leaves [l0, l1) from their particles (each independent)
+#pragma omp parallel for schedule(static) if (l1 - l0 >= 4096)
+  for (int li = l0; li < l1; ++li) one_node(static_cast<std::size_t>(leaves[li]));
+  // ---- the other leaves from the ranks that hold them
+  if (exchange) {
+    const int per = S + 1 + (octupole ? 4 : 0);
+    std::vector<double> buf(leaves.size() * per);
+    for (int li = l0; li < l1; ++li) {
+      const std::size_t ii = static_cast<std::size_t>(leaves[li]);
+      double* d = buf.data() + static_cast<std::size_t>(li) * per;
+      std::copy(moments_.data() + ii * S, moments_.data() + (ii + 1) * S, d);
+      d[S] = walk_[ii].rsoft;
+      if (octupole) d[S + 1] = shift_[ii].t[0], d[S + 2] = shift_[ii].t[1], d[S + 3] = shift_[ii].t[2], d[S + 4] = shift_[ii].s2;
+    }
+    (*exchange)(buf, per);
+    for (std::size_t li = 0; li < leaves.size(); ++li) {
+      const std::size_t ii = static_cast<std::size_t>(leaves[li]);
+      const double* d = buf.data() + li * per;
+      std::copy(d, d + S, moments_.data() + ii * S);
+      walk_[ii].rsoft = d[S];
+      if (octupole) shift_[ii] = Shift{{d[S + 1], d[S + 2], d[S + 3]}, d[S + 4]};
+    }
+  }
+  // ---- internal nodes from their children: subtrees of at most `cut` particles are
+  // independent (in parallel), then the nodes above them; every node does the same
+  // arithmetic in either sweep, so the moments do not depend on the threads.
   const int cut = std::max(4096, nodes.empty() ? 0 : nodes[0].count / 64);
   std::vector<int> roots;  // subtree roots, in pre-order (ascending index)
   for (int i = 0; i < nn;) {
@@ -575,30 +622,20 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree, const doub
       ++i;
     }
   }
-  std::vector<Shift> root_shift(roots.size());
   const int nroots = static_cast<int>(roots.size());
 #pragma omp parallel for schedule(dynamic) if (nroots > 1)
-  for (int k = 0; k < nroots; ++k) {
-    std::vector<Shift> stack;
-    auto pop = [&stack](int) {
-      const Shift sh = stack.back();
-      stack.pop_back();
-      return sh;
-    };
-    auto push = [&stack](const Shift& sh) { stack.push_back(sh); };
-    for (int ii = nodes[roots[k]].next; ii-- > roots[k];) one_node(static_cast<std::size_t>(ii), pop, push);
-    if (octupole) root_shift[k] = stack.back();
-  }
-  std::vector<Shift> stack;
-  auto top_child = [&](int c) {
-    if (nodes[c].count <= cut) return root_shift[std::lower_bound(roots.begin(), roots.end(), c) - roots.begin()];
-    const Shift sh = stack.back();
-    stack.pop_back();
-    return sh;
-  };
-  auto push = [&stack](const Shift& sh) { stack.push_back(sh); };
+  for (int k = 0; k < nroots; ++k)
+    for (int ii = nodes[roots[k]].next; ii-- > roots[k];)
+      if (!nodes[ii].leaf) one_node(static_cast<std::size_t>(ii));
   for (int ii = nn; ii-- > 0;)
-    if (nodes[ii].count > cut) one_node(static_cast<std::size_t>(ii), top_child, push);
+    if (nodes[ii].count > cut && !nodes[ii].leaf) one_node(static_cast<std::size_t>(ii));
+#pragma omp parallel for schedule(static) if (nn >= 16384)
+  for (int ii = 0; ii < nn; ++ii) walk_node(static_cast<std::size_t>(ii));
+}
+
+void Gravity::refresh_view(const Octree& tree) {
+  const std::vector<TreeNode>& nodes = tree.nodes();
+  for (std::size_t k = 0; k < nodes.size() && k < walk_.size(); ++k) walk_[k].begin = nodes[k].begin;
 }
 
 // Target groups: a node with at most kGroup particles is a group; the children of a bigger
@@ -676,16 +713,48 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
   const std::vector<TreeNode>& nodes = tree.nodes();
   if (nodes.empty() || nodes[0].count != static_cast<int>(n))
     throw std::logic_error("Gravity::compute: the tree was not built on these particles");
+  compute_moments(p, tree, set_softening(p), 0, static_cast<int>(tree.leaves().size()), nullptr);
+  return walk_and_apply(p, tree, active, range, nullptr);
+}
 
+const double* Gravity::set_softening(const Particles& p) {
   // Softening lengths: the smoothing lengths themselves (adaptive), or a copy of the fixed
   // one; and their inverses.  (Memory: 8 bytes per particle each, so no more arrays here.)
+  const std::size_t n = p.size();
   if (s_.softening > 0) eps_.assign(n, s_.softening);
   else eps_.clear();
   const double* eps = s_.softening > 0 ? eps_.data() : p.h.data();
   epsinv_.resize(n);
   for (std::size_t i = 0; i < n; ++i) epsinv_[i] = 1.0 / eps[i];
-  compute_moments(p, tree, eps);
+  return eps;
+}
 
+void Gravity::prepare_distributed(const Particles& p, const Octree& tree, int l0, int l1, const LeafExchange& exchange) {
+  if (tree.box().periodic) throw InputError("gravity with periodic boundaries is not supported yet");
+  compute_moments(p, tree, set_softening(p), l0, l1, &exchange);
+}
+
+std::vector<int> Gravity::absent_nodes(Particles& p, const Octree& tree, const unsigned char* active, WorkRange range) {
+  std::vector<int> absent;
+  walk_and_apply(p, tree, active, range, &absent);
+  return absent;
+}
+
+GravityStats Gravity::evaluate_distributed(Particles& p, const Octree& tree, const unsigned char* active,
+                                           WorkRange range) {
+  set_softening(p);
+  refresh_view(tree);
+  return walk_and_apply(p, tree, active, range, nullptr);
+}
+
+GravityStats Gravity::walk_and_apply(Particles& p, const Octree& tree, const unsigned char* active, WorkRange range,
+                                     std::vector<int>* absent_out) {
+  GravityStats st;
+  const std::size_t n = p.size();
+  p.acc_grav.resize(n);
+  p.potential.resize(n);
+  const std::vector<TreeNode>& nodes = tree.nodes();
+  const double* eps = s_.softening > 0 ? eps_.data() : p.h.data();
   const int nnodes = static_cast<int>(nodes.size());
   // Target groups (contiguous particle ranges sharing one walk), in tree order.
   make_groups(tree);
@@ -707,6 +776,7 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
   const SoftContext sc{pos, mass, eps, epsinv_.data(), zeta_, &kernel_,
                        &soft_kernel_};
   long long n_node = 0, n_part = 0;
+  bool incomplete = false;
 
   // The groups with work here (in this rank's range; with block steps, with an active
   // particle), walked kLanes at a time (walk_batch): consecutive groups, so neighbours.
@@ -778,6 +848,20 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
       // ---- walk: build the groups' interaction lists (gravity.cpp's header: the criteria)
       if (lanes == 1) walk_one_group(walk, nnodes, B, 0, theta2, lists[0]);  // (tests: the reference)
       else ops.walk(walk, nnodes, B, theta2, lists);
+      // (a distributed tree: the nodes whose particles this rank does not hold, which
+      // Domain fetches before the walks are done again with the interactions)
+      bool any_absent = false;
+      for (int l = 0; l < g1 - g0; ++l) any_absent = any_absent || !lists[l].absent.empty();
+      if (absent_out || any_absent) {
+        if (any_absent) {
+#pragma omp critical(emden_gravity_absent)
+          for (int l = 0; l < g1 - g0; ++l) {
+            if (absent_out) absent_out->insert(absent_out->end(), lists[l].absent.begin(), lists[l].absent.end());
+            else incomplete = true;
+          }
+        }
+        continue;
+      }
 
       for (int l = 0; l < g1 - g0; ++l) {
         gravity_detail::Lists& L = lists[l];
@@ -842,14 +926,22 @@ GravityStats Gravity::compute(Particles& p, const Octree& tree, const unsigned c
       }
     }
   }
+  if (incomplete) throw std::logic_error("Gravity: a walk needs particles this rank does not hold (halo incomplete)");
+  if (absent_out) {
+    std::sort(absent_out->begin(), absent_out->end());
+    absent_out->erase(std::unique(absent_out->begin(), absent_out->end()), absent_out->end());
+  }
   st.node_interactions = static_cast<double>(n_node);
   st.particle_interactions = static_cast<double>(n_part);
   st.interactions_per_particle = (st.node_interactions + st.particle_interactions) / static_cast<double>(n);
   return st;
 }
 
-void Gravity::compute_direct(Particles& p, const unsigned char* active, WorkRange range) const {
+void Gravity::compute_direct(Particles& p, const unsigned char* active, WorkRange range,
+                             const std::vector<int>* sources) const {
   const long n = static_cast<long>(p.size());
+  const long ns = sources ? static_cast<long>(sources->size()) : n;
+  const int* src = sources ? sources->data() : nullptr;
   p.acc_grav.resize(n);
   p.potential.resize(n);
   const Kernel& K = kernel_;
@@ -861,7 +953,8 @@ void Gravity::compute_direct(Particles& p, const unsigned char* active, WorkRang
     const Vec3 xi = p.pos[i];
     const double hi = eps_of(p, i);
     double ax = 0, ay = 0, az = 0, pot = 0;
-    for (long j = 0; j < n; ++j) {
+    for (long js = 0; js < ns; ++js) {
+      const long j = src ? src[js] : js;
       if (j == i) continue;  // no self force, no self potential
       const double dx = p.pos[j].x - xi.x, dy = p.pos[j].y - xi.y, dz = p.pos[j].z - xi.z;
       const double r2 = dx * dx + dy * dy + dz * dz;

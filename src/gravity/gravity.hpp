@@ -21,6 +21,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 #include "domain/work_range.hpp"
@@ -42,10 +43,12 @@ struct alignas(64) Lists {  // one per thread: own cache lines (no false sharing
   // Per subblock of 8 targets: the soft leaves split into Newtonian and possibly softened
   // particle ranges.
   std::vector<int> sub_newton, sub_soft;
+  std::vector<int> absent;  // nodes the walk needs whose particles this rank does not hold
   void clear() {
     newton.clear();
     soft_leaves.clear();
     nodes.clear();
+    absent.clear();
   }
 };
 // A target group: a contiguous particle range (one node, or consecutive sibling nodes)
@@ -68,6 +71,11 @@ struct WalkNode {
 };
 // The kernel's softened force and potential as plain coefficient arrays (from
 // Kernel::gravity_segments), for the SIMD copies of Kernel::force_pot.
+// What a parent needs of an octupole node besides its moments to shift them: the trace
+// vector T_a = O_abb of its raw octupole and s2 = sum m d^2.
+struct Shift {
+  double t[3], s2;
+};
 struct SoftKernel {
   static constexpr int kMaxSeg = 4;
   int nseg = 0;
@@ -114,8 +122,24 @@ class Gravity {
   GravityStats compute(Particles& p, const Octree& tree, const unsigned char* active = nullptr,
                        WorkRange range = {});
 
+  // A tree spread over MPI ranks (Domain::distributed): compute() in three parts.
+  // prepare_distributed() computes the moments: this rank's leaves [l0, l1) (indices into
+  // tree.leaves()) from its particles, the others' from `exchange`, which gets `per` doubles
+  // per leaf, this rank's filled in, and must fill in every other leaf's (all-gathered from
+  // their owners); the internal nodes from their children, bitwise as compute() does them.
+  // absent_nodes() walks this rank's groups and returns the nodes (sorted) whose particles
+  // the walks need and this rank does not hold; once Domain has fetched them (pos, mass, h),
+  // evaluate_distributed() computes (std::logic_error if a walk still meets an absent node).
+  using LeafExchange = std::function<void(std::vector<double>& per_leaf, int per)>;
+  void prepare_distributed(const Particles& p, const Octree& tree, int l0, int l1, const LeafExchange& exchange);
+  std::vector<int> absent_nodes(Particles& p, const Octree& tree, const unsigned char* active, WorkRange range);
+  GravityStats evaluate_distributed(Particles& p, const Octree& tree, const unsigned char* active, WorkRange range);
+
   // O(N^2) direct summation with the same softening.
-  void compute_direct(Particles& p, const unsigned char* active = nullptr, WorkRange range = {}) const;
+  // `sources`: the particles that attract, in the order summed (default: all, in order;
+  // a distributed run passes every particle held, in the global order).
+  void compute_direct(Particles& p, const unsigned char* active = nullptr, WorkRange range = {},
+                      const std::vector<int>* sources = nullptr) const;
 
   // The first particle of every target group compute() would make on this tree, in order:
   // the places where the work may be divided between ranks (no octree group of
@@ -136,7 +160,12 @@ class Gravity {
   void set_walk_lanes(int lanes) { walk_lanes_ = std::max(1, std::min(8, lanes)); }
 
  private:
-  void compute_moments(const Particles& p, const Octree& tree, const double* eps);
+  void compute_moments(const Particles& p, const Octree& tree, const double* eps, int l0, int l1,
+                       const LeafExchange* exchange);
+  const double* set_softening(const Particles& p);  // eps_ / epsinv_ for p; returns eps
+  void refresh_view(const Octree& tree);             // the walk nodes' begin from the tree's view
+  GravityStats walk_and_apply(Particles& p, const Octree& tree, const unsigned char* active, WorkRange range,
+                              std::vector<int>* absent_out);
   void make_groups(const Octree& tree);
   double eps_of(const Particles& p, std::size_t i) const { return s_.softening > 0 ? s_.softening : p.h[i]; }
 
@@ -148,6 +177,7 @@ class Gravity {
   int mom_stride_;                // doubles per node in moments_ (gravity.cpp: layout)
   std::vector<double> moments_;   // per tree node: com, mass, quadrupole (and octupole)
   std::vector<gravity_detail::WalkNode> walk_;
+  std::vector<gravity_detail::Shift> shift_;  // per node (octupole order)
   std::vector<double> eps_;     // fixed softening: per particle softening length (else p.h is)
   std::vector<double> epsinv_;  // 1 / softening length, per particle
   gravity_detail::SoftKernel soft_kernel_;

@@ -334,8 +334,13 @@ __attribute__((noinline)) void walk_batch(const gravity_detail::WalkNode* walk, 
     const unsigned as_soft = leaf ? mask & ~newt : 0u;
     const unsigned open = mask & ~(as_node | as_newton | as_soft);
     for (unsigned b = as_node; b; b &= b - 1) L[__builtin_ctz(b)].nodes.push_back(i);
-    for (unsigned b = as_newton; b; b &= b - 1) push_range(L[__builtin_ctz(b)].newton, nd.begin, nd.begin + nd.count);
-    for (unsigned b = as_soft; b; b &= b - 1) L[__builtin_ctz(b)].soft_leaves.push_back(i);
+    if (nd.begin < 0) {  // (Octree::kAbsent: a node whose particles this rank does not hold as one range)
+      for (unsigned b = as_newton; b; b &= b - 1) push_absent(walk, i, L[__builtin_ctz(b)]);
+      for (unsigned b = as_soft; b; b &= b - 1) L[__builtin_ctz(b)].absent.push_back(i);
+    } else {
+      for (unsigned b = as_newton; b; b &= b - 1) push_range(L[__builtin_ctz(b)].newton, nd.begin, nd.begin + nd.count);
+      for (unsigned b = as_soft; b; b &= b - 1) L[__builtin_ctz(b)].soft_leaves.push_back(i);
+    }
     if (!open) {
       i = nd.next;
     } else {

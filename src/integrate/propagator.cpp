@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <cstdlib>
 
 #include "util/errors.hpp"
 
@@ -19,11 +20,13 @@ std::string negative_u_report(const Particles& p, const std::vector<std::size_t>
   return msg.str();
 }
 
-void throw_if_negative_u(const Particles& p) {
+void throw_if_negative_u(const Particles& p, const Comm& comm) {
   std::vector<std::size_t> neg;
   for (std::size_t i = 0; i < p.size(); ++i)
     if (p.u[i] < 0) neg.push_back(i);
-  if (!neg.empty()) throw RunFailure(negative_u_report(p, neg));
+  // (distributed: the report of the lowest rank that has one, on every rank)
+  const std::string msg = comm.first_message(neg.empty() ? std::string() : negative_u_report(p, neg));
+  if (!msg.empty()) throw RunFailure(msg);
 }
 
 void Propagator::check_support_fits_box(const Domain& d) const {
@@ -94,7 +97,184 @@ void reduce_density_stats(const Comm& comm, DensityStats& st) {
 }
 }  // namespace
 
+namespace {
+// What a halo particle brings: what the density, gravity and force loops read of a
+// neighbour, and (update_halo after the density loop) what the density loop and the
+// viscosity switch derive.
+const std::vector<std::string>& halo_fields() {
+  static const std::vector<std::string> f = {"pos",   "vel",   "mass", "u",     "id",    "h",        "alpha",
+                                             "rho",   "omega", "pressure", "cs", "divv", "curlv", "zeta",
+                                             "time_bin", "ti_end"};
+  return f;
+}
+const std::vector<std::string>& density_results() {
+  static const std::vector<std::string> f = {"h", "rho", "omega", "pressure", "cs", "divv", "curlv", "zeta", "u",
+                                             "alpha"};
+  return f;
+}
+// The groups of `list` as a mask over the tree's groups.
+std::vector<unsigned char> group_mask(const Octree& tree, const std::vector<int>& list) {
+  std::vector<unsigned char> m(tree.groups().size(), 0);
+  for (int g : list) m[g] = 1;
+  return m;
+}
+}  // namespace
+
+void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, double dt_prev,
+                                    DensityStats& stats) const {
+  Particles& p = d.particles();
+  const Comm& comm = d.comm();
+  const std::size_t own = d.own();
+  Domain::StepArrays& w = d.step_arrays();
+  // After each fetch: the step arrays cover the halo too (its particles' active flags from
+  // their ti_end; nothing else of theirs is read).
+  auto extend = [&]() {
+    if (!act) return;
+    const std::size_t n = p.size();
+    w.active.resize(n);
+    w.dt_own.resize(n, 0.0);
+    w.nb_min.resize(n, std::numeric_limits<int>::max());
+    w.wake.resize(n, std::numeric_limits<int>::max());
+    for (std::size_t i = own; i < n; ++i) w.active[i] = p.ti_end[i] == ti;
+    act->active = w.active.data();
+    act->dt = w.dt_own.data();
+    act->time_bin = p.time_bin.data();
+    act->neighbour_min_bin = w.nb_min.data();
+    act->wake_bin = w.wake.data();
+  };
+  auto any = [&](bool mine) {
+    std::int64_t v = mine ? 1 : 0;
+    return comm.max(v) != 0;
+  };
+  const unsigned char* active = act ? act->active : nullptr;
+  WorkRange range = d.range(active);
+  range.begin = 0;
+  range.end = own;
+
+  // ---- density and h, in passes: a group whose walks meet a leaf this rank does not hold
+  // is done again once the halo holds it (from the values it started with)
+  {
+    PhaseTimer t(phases_, "density");
+    const std::vector<double> h0(p.h.begin(), p.h.begin() + own), divv0(p.divv.begin(), p.divv.begin() + own),
+        u0(p.u.begin(), p.u.begin() + own);
+    stats = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act, range);
+    for (int pass = 1; any(!stats.incomplete_groups.empty()); ++pass) {
+      if (pass > 8) throw std::logic_error("density: the halo is still incomplete after 8 passes");
+      {
+        PhaseTimer tx(phases_, "exchange");
+        d.fetch_halo(stats.absent_nodes, halo_fields());
+        extend();
+        active = act ? act->active : nullptr;
+      }
+      const std::vector<unsigned char> mask = group_mask(d.tree(), stats.incomplete_groups);
+      for (int g : stats.incomplete_groups) {
+        const TreeNode& nd = d.tree().nodes()[d.tree().groups()[g]];
+        for (int i = nd.begin; i < nd.begin + nd.count; ++i) p.h[i] = h0[i], p.divv[i] = divv0[i], p.u[i] = u0[i];
+      }
+      WorkRange again = range;
+      again.only_groups = mask.data();
+      DensityStats more = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act, again);
+      stats.iterations += more.iterations;
+      stats.bisections += more.bisections;
+      stats.max_iterations = std::max(stats.max_iterations, more.max_iterations);
+      stats.solved += more.solved;
+      stats.neighbours += more.neighbours;
+      stats.unconverged += more.unconverged;
+      // (the first IDs in particle order: this rank's from both passes)
+      stats.unconverged_ids.insert(stats.unconverged_ids.end(), more.unconverged_ids.begin(), more.unconverged_ids.end());
+      stats.absent_nodes.swap(more.absent_nodes);
+      stats.incomplete_groups.swap(more.incomplete_groups);
+    }
+  }
+  {
+    PhaseTimer t(phases_, "exchange");
+    reduce_density_stats(comm, stats);
+  }
+  {
+    PhaseTimer t(phases_, "density");
+    check_density(stats);
+    if (d.box().periodic) check_support_fits_box(d);
+    hydro_.update_viscosity_switch(p, act ? 0.0 : dt_prev, act);
+  }
+  {
+    PhaseTimer t(phases_, "exchange");
+    d.update_halo(density_results());
+    d.refit_distributed(kernel_.support());  // with every rank's new h
+  }
+  // ---- gravity: the moments from the leaves' owners; the leaves the walks open fetched
+  {
+    PhaseTimer t(phases_, "gravity");
+    if (gravity_) {
+      const Octree& tree = d.tree();
+      std::vector<int> absent;
+      if (direct_) {  // every particle is a source: the whole tree as halo
+        absent.push_back(0);
+      } else {
+        gravity_->prepare_distributed(p, tree, d.own_leaf_begin(), d.own_leaf_end(),
+                                      [&](std::vector<double>& buf, int per) {
+                                        const int K = comm.size();
+                                        const std::vector<int>& lp = d.leaf_pieces();
+                                        std::vector<long long> counts(K);
+                                        for (int r = 0; r < K; ++r)
+                                          counts[r] = static_cast<long long>(lp[r + 1] - lp[r]) * per;
+                                        std::vector<double> mine(buf.begin() + static_cast<std::size_t>(lp[comm.rank()]) * per,
+                                                                 buf.begin() + static_cast<std::size_t>(lp[comm.rank() + 1]) * per);
+                                        comm.allgatherv(mine.data(), counts, buf.data());
+                                        comm.count_sent(Comm::kTree, 8.0 * static_cast<double>(mine.size()) * (K - 1));
+                                      });
+        absent = gravity_->absent_nodes(p, tree, active, range);
+      }
+      {
+        PhaseTimer tx(phases_, "exchange");
+        d.fetch_halo(absent, halo_fields());
+        extend();
+        active = act ? act->active : nullptr;
+      }
+      if (direct_) {
+        const std::vector<int> sources = d.local_in_global_order();
+        gravity_->compute_direct(p, active, range, &sources);
+      } else {
+        gravity_->evaluate_distributed(p, d.tree(), active, range);
+      }
+    } else {
+      for (std::size_t i = 0; i < own; ++i)
+        if (!active || active[i]) p.acc_grav[i] = Vec3(), p.potential[i] = 0.0;
+    }
+  }
+  // ---- forces, in passes as the density
+  {
+    PhaseTimer t(phases_, "forces");
+    HaloNeeds needs = hydro_.forces(p, d.tree(), act, range);
+    for (int pass = 1; any(!needs.incomplete_groups.empty()); ++pass) {
+      if (pass > 8) throw std::logic_error("forces: the halo is still incomplete after 8 passes");
+      {
+        PhaseTimer tx(phases_, "exchange");
+        d.fetch_halo(needs.absent_nodes, halo_fields());
+        extend();
+        active = act ? act->active : nullptr;
+      }
+      const std::vector<unsigned char> mask = group_mask(d.tree(), needs.incomplete_groups);
+      WorkRange again = range;
+      again.only_groups = mask.data();
+      needs = hydro_.forces(p, d.tree(), act, again);
+    }
+  }
+  {
+    PhaseTimer t(phases_, "exchange");
+    const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
+    if (limiter) d.reduce_halo_min(w.wake);
+    d.drop_halo();
+    if (act) extend();  // (back to the own particles)
+    w.active.resize(own);
+  }
+}
+
 void Propagator::divided_forces(Domain& d, const ActiveSet* act, double dt_prev, DensityStats& stats) const {
+  if (d.distributed()) {
+    ActiveSet a = act ? *act : ActiveSet{};
+    distributed_forces(d, act ? &a : nullptr, ti_, dt_prev, stats);
+    return;
+  }
   Particles& p = d.particles();
   const std::size_t n = p.size();
   const unsigned char* active = act ? act->active : nullptr;
@@ -156,8 +336,10 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
   const bool evolve_u = eos_.evolves_u();
   const HydroSettings& hs = hydro_.settings();
   const bool mm = hs.viscosity_switch == ViscositySwitch::MorrisMonaghan;
-  std::vector<Vec3> v_half(n);
-  std::vector<double> u_half(n);
+  // (the half-step values in the particles' own fields, so that a tree rebuild, which
+  // reorders them and on several ranks moves them between ranks, carries them along)
+  std::vector<Vec3>& v_half = p.vel_half;
+  std::vector<double>& u_half = p.u_half;
   {
     // Kick by dt/2 and drift by dt with the old accelerations.
     PhaseTimer t(phases_, "integrate");
@@ -176,21 +358,15 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
     }
   }
   // A predicted u below zero would give a negative pressure in the force loop.
-  if (evolve_u) throw_if_negative_u(p);
-  // The sync reorders the particles: apply the same order to the half-step values.
-  const std::vector<std::size_t> order = forces(d, dt, stats);
-  if (!order.empty()) {
-    std::vector<Vec3> v2(n);
-    std::vector<double> u2(n);
-    for (std::size_t k = 0; k < n; ++k) v2[k] = v_half[order[k]], u2[k] = u_half[order[k]];
-    v_half.swap(v2);
-    u_half.swap(u2);
-  }
+  if (evolve_u) throw_if_negative_u(p, d.comm());
+  // (the sync reorders the particles, their half-step values with them)
+  forces(d, dt, stats);
+  const std::size_t n1 = p.size();  // (distributed: the rebuild may have moved particles between ranks)
   {
     // Second kick by dt/2 with the new accelerations.
     PhaseTimer t(phases_, "integrate");
 #pragma omp parallel for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = 0; i < n1; ++i) {
       p.vel[i] = v_half[i] + (0.5 * dt) * p.acc[i];
       if (evolve_u) {
         p.u[i] = u_half[i] + 0.5 * dt * p.dudt[i];
@@ -210,6 +386,8 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   const HydroSettings& hs = hydro_.settings();
   const bool mm = hs.viscosity_switch == ViscositySwitch::MorrisMonaghan;
   BlockStepReport rep;
+  const Comm& comm = d.comm();
+  ExactSum lost;  // rep.energy_lost, the same bits for any number of ranks
   const std::int64_t ti0 = tl.ti;
   const double t_start = tl.time_of(ti0);
 
@@ -221,15 +399,31 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
     for (std::size_t i = 0; i < n; ++i)
       if (p.ti_end[i] == ti0 && (!(p.dt_allowed[i] >= bs.dt_min) || tl.bin_for(p.dt_allowed[i]) < 0))
         too_short.push_back(i);
-    if (!too_short.empty()) {
+    std::int64_t n_short = static_cast<std::int64_t>(too_short.size());
+    comm.allreduce_sum(&n_short, 1);
+    if (n_short > 0) {
       std::partial_sort(too_short.begin(), too_short.begin() + std::min<std::size_t>(5, too_short.size()),
                         too_short.end(),
                         [&](std::size_t a, std::size_t b) { return p.dt_allowed[a] < p.dt_allowed[b]; });
+      // the 5 worst over every rank (dt, then ID: the same list for any number of ranks)
+      std::vector<double> mine(10, std::numeric_limits<double>::infinity()), all(10 * comm.size());
+      for (std::size_t k = 0; k < std::min<std::size_t>(5, too_short.size()); ++k) {
+        mine[2 * k] = p.dt_allowed[too_short[k]];
+        mine[2 * k + 1] = static_cast<double>(p.id[too_short[k]]);
+      }
+      comm.allgatherv(mine.data(), std::vector<long long>(comm.size(), 10), all.data());
+      std::vector<std::pair<double, double>> worst;
+      for (std::size_t k = 0; k + 1 < all.size(); k += 2)
+        if (std::isfinite(all[k]) || all[k] != std::numeric_limits<double>::infinity()) worst.emplace_back(all[k], all[k + 1]);
+      std::sort(worst.begin(), worst.end(), [](const auto& a, const auto& b) {
+        return a.first < b.first || (!(b.first < a.first) && a.second < b.second);
+      });
       std::ostringstream msg;
-      msg << "time step collapse: " << too_short.size() << " particles need a step below time.dt_min = " << bs.dt_min
+      msg << "time step collapse: " << n_short << " particles need a step below time.dt_min = " << bs.dt_min
           << " (or below the integer time line's resolution " << tl.tick() << "), the shortest dt = "
-          << p.dt_allowed[too_short[0]] << "; worst IDs:";
-      for (std::size_t k = 0; k < std::min<std::size_t>(5, too_short.size()); ++k) msg << " " << p.id[too_short[k]];
+          << worst[0].first << "; worst IDs:";
+      for (std::size_t k = 0; k < std::min<std::size_t>(5, worst.size()); ++k)
+        msg << " " << static_cast<std::uint64_t>(worst[k].second);
       throw RunFailure(msg.str());
     }
     const int max_bin = BlockTimeline::aligned_bin(ti0);
@@ -246,7 +440,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
     }
     if (!evolve_u)  // the heating the kick would have given u (serial: reproducible)
       for (std::size_t i = 0; i < n; ++i)
-        if (p.ti_begin[i] == ti0) rep.energy_lost += p.mass[i] * p.dudt[i] * 0.5 * (tl.time_of(p.ti_end[i]) - t_start);
+        if (p.ti_begin[i] == ti0) lost += p.mass[i] * p.dudt[i] * 0.5 * (tl.time_of(p.ti_end[i]) - t_start);
   }
 
   // ---- 2. the next synchronisation point: the earliest end of a step
@@ -256,6 +450,8 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
     ti1 = std::min(ti1, p.ti_end[i]);
     min_bin = std::min(min_bin, p.time_bin[i]);
   }
+  comm.allreduce_min(&ti1, 1);
+  comm.allreduce_min(&min_bin, 1);
   const double t1 = tl.time_of(ti1);
   const double dts = t1 - t_start;
   rep.dt_sync = dts;
@@ -294,40 +490,43 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
       }
     }
   }
-  if (evolve_u) throw_if_negative_u(p);
+  if (evolve_u) throw_if_negative_u(p, d.comm());
   tl.ti = ti1;
 
   // ---- 4. the tree: rebuilt (Morton re-sort) or refitted to the drifted particles
-  std::size_t n_active = 0;
+  std::int64_t n_active = 0;
   for (std::size_t i = 0; i < n; ++i) n_active += p.ti_end[i] == ti1;
-  rep.active = n_active;
-  tl.active_since_build += static_cast<std::int64_t>(n_active);
+  comm.allreduce_sum(&n_active, 1);
+  rep.active = static_cast<std::size_t>(n_active);
+  tl.active_since_build += n_active;
   {
     PhaseTimer t(phases_, "tree");
     if (d.tree().empty() ||
-        static_cast<double>(tl.active_since_build) >= bs.rebuild_fraction * static_cast<double>(n)) {
+        static_cast<double>(tl.active_since_build) >= bs.rebuild_fraction * static_cast<double>(d.global_count())) {
       hydro_.release_buffers();  // the force records are dead here: not beside the sort's buffers
       d.sync(kernel_.support());
       tl.active_since_build = 0;
       rep.rebuilt = true;
     } else {
-      d.tree().refit(p, kernel_.support());
+      d.refit_distributed(kernel_.support());
     }
   }
 
   // ---- 5. density, gravity and forces of the particles whose step ends at t1
   // (kept in the domain between steps: fresh arrays every step would page-fault anew, since
   // main() has every large allocation mapped and unmapped on its own)
+  const std::size_t n_here = p.size();  // (distributed: a rebuild may have moved particles between ranks)
+  const long nl_here = static_cast<long>(n_here);
   Domain::StepArrays& w = d.step_arrays();
   std::vector<unsigned char>& active = w.active;
   std::vector<double>& dt_own = w.dt_own;
   std::vector<int>& nb_min = w.nb_min;
   std::vector<int>& wake = w.wake;
-  active.resize(n);
-  dt_own.resize(n);
-  nb_min.assign(n, std::numeric_limits<int>::max());
-  wake.assign(n, std::numeric_limits<int>::max());
-  for (std::size_t i = 0; i < n; ++i) {
+  active.resize(n_here);
+  dt_own.resize(n_here);
+  nb_min.assign(n_here, std::numeric_limits<int>::max());
+  wake.assign(n_here, std::numeric_limits<int>::max());
+  for (std::size_t i = 0; i < n_here; ++i) {
     active[i] = p.ti_end[i] == ti1;
     dt_own[i] = tl.time_of(p.ti_end[i]) - tl.time_of(p.ti_begin[i]);
   }
@@ -338,6 +537,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   act.limiter_levels = bs.limiter_levels;
   act.neighbour_min_bin = nb_min.data();
   act.wake_bin = wake.data();
+  ti_ = ti1;
   divided_forces(d, &act, 0.0, stats);
 
   PhaseTimer t(phases_, "integrate");
@@ -345,7 +545,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   // shorter ends its step at the next multiple of (that step x factor); its opening kick
   // is corrected to the shortened step (its drift is not redone).
   if (bs.limiter_levels >= 0) {
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = 0; i < n_here; ++i) {
       if (active[i] || wake[i] >= p.time_bin[i]) continue;
       const int w = std::max(0, wake[i]);
       const std::int64_t end = ((ti1 >> w) + 1) << w;
@@ -354,7 +554,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
       const double shorten = 0.5 * ((tl.time_of(end) - tb) - (tl.time_of(p.ti_end[i]) - tb));
       p.vel_half[i] += shorten * p.acc[i];
       if (evolve_u) p.u_half[i] += shorten * p.dudt[i];
-      else rep.energy_lost += p.mass[i] * p.dudt[i] * shorten;
+      else lost += p.mass[i] * p.dudt[i] * shorten;
       p.ti_end[i] = end;
       p.time_bin[i] = w;
       predict(static_cast<long>(i), t1);
@@ -365,7 +565,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   // the longest step the criteria and the limiter allow for the next one.
   const double tick = tl.tick();
 #pragma omp parallel for schedule(static)
-  for (long i = 0; i < nl; ++i) {
+  for (long i = 0; i < nl_here; ++i) {
     if (!active[i]) continue;
     const double h_dt = 0.5 * dt_own[i];
     p.vel[i] = p.vel_half[i] + h_dt * p.acc[i];
@@ -385,8 +585,11 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   // (A negative final u is reported by Simulation's check after every step, as for the
   // global step.)
   if (!evolve_u)
-    for (std::size_t i = 0; i < n; ++i)
-      if (active[i]) rep.energy_lost += p.mass[i] * p.dudt[i] * 0.5 * dt_own[i];
+    for (std::size_t i = 0; i < n_here; ++i)
+      if (active[i]) lost += p.mass[i] * p.dudt[i] * 0.5 * dt_own[i];
+
+  comm.allreduce_sum(&lost, 1);
+  rep.energy_lost = lost.value();
 
   // ---- 8. the end of the segment: every particle is synchronised there
   if (ti1 == BlockTimeline::kSpan) {

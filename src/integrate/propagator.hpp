@@ -22,8 +22,9 @@ namespace emden {
 
 // "negative internal energy in N particles ... first IDs: ..." for the particles `neg`.
 std::string negative_u_report(const Particles& p, const std::vector<std::size_t>& neg);
-// RunFailure with that report if any particle has u < 0.
-void throw_if_negative_u(const Particles& p);
+// RunFailure with that report if any particle has u < 0 (on every rank: the report of the
+// lowest rank that has one).
+void throw_if_negative_u(const Particles& p, const Comm& comm);
 
 class Propagator {
  public:
@@ -55,6 +56,12 @@ class Propagator {
   // followed by the exchange of its results.
   void divided_forces(Domain& d, const ActiveSet* act, double dt_prev, DensityStats& stats) const;
   void check_density(const DensityStats& stats) const;
+  // divided_forces on a distributed domain (Domain::distributed): each rank its own
+  // particles, with the halo fetched as the loops' walks need it (in passes), the tree's
+  // boxes and moments from the leaves' owners.  ti: the integer time the active particles'
+  // steps end at (the halo's active flags).
+  void distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, double dt_prev, DensityStats& stats) const;
+  mutable std::int64_t ti_ = 0;  // (block_step: its sync point, for distributed_forces)
 
   const Kernel& kernel_;
   const EquationOfState& eos_;

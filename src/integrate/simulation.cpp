@@ -105,6 +105,9 @@ void Simulation::start(InitialConditions ic) {
   // The generators start every particle at viscosity.alpha; without a switch it stays there.
   if (hydro_settings_.viscosity_switch == ViscositySwitch::None)
     std::fill(p_.alpha.begin(), p_.alpha.end(), hydro_settings_.alpha);
+  // MPI: each rank keeps its share; the first force evaluation sorts them along the Morton
+  // curve and moves each to the rank of its piece (Domain::distribute).
+  domain_.keep_slice();
   step_ = 0;
   dt_prev_ = 0.0;
   compute_forces(0.0);
@@ -145,7 +148,7 @@ std::vector<std::size_t> Simulation::compute_forces(double dt_prev) {
   } catch (const RunFailure& e) {
     throw RunFailure(at_step() + e.what());
   }
-  record_density_stats(ds, p_.size());
+  record_density_stats(ds, domain_.global_count());
   return order;
 }
 
@@ -259,14 +262,16 @@ double Simulation::timestep() const {
   const TimestepCriteria& c = criteria_;
 #pragma omp parallel for reduction(min : dt) schedule(static)
   for (std::size_t i = 0; i < n; ++i) dt = std::min(dt, c.particle(p_, i));
+  domain_.comm().allreduce_min(&dt, 1);
   return c.capped(dt);
 }
 
 double Simulation::heating_rate() const {
-  // Serial sum in particle order: reproducible for any thread count.
-  double h = 0.0;
+  // An exact sum (ExactSum): the same bits for any number of threads and ranks.
+  ExactSum h;
   for (std::size_t i = 0; i < p_.size(); ++i) h += p_.mass[i] * p_.dudt[i];
-  return h;
+  domain_.comm().allreduce_sum(&h, 1);
+  return h.value();
 }
 
 void Simulation::step(double dt) {
@@ -280,13 +285,13 @@ void Simulation::step(double dt) {
   } catch (const RunFailure& e) {
     throw RunFailure(at_step() + e.what());
   }
-  record_density_stats(ds, p_.size());
+  record_density_stats(ds, domain_.global_count());
   if (count_lost) e_lost_ += 0.5 * dt * (heat0 + heating_rate());
   time_ += dt;
   dt_prev_ = dt;
   dt_shortest_ = dt;
   ++step_;
-  particle_updates_ += static_cast<std::int64_t>(p_.size());
+  particle_updates_ += static_cast<std::int64_t>(domain_.global_count());
 }
 
 double Simulation::relative_energy_error(const Energies& e) const {
@@ -296,15 +301,24 @@ double Simulation::relative_energy_error(const Energies& e) const {
 
 Energies Simulation::energies() const {
   Energies e;
-  // Serial sums in particle order: reproducible for any thread count.
+  // Exact sums (ExactSum) of each particle's terms: the same bits for any number of threads
+  // and ranks (the ranks add their accumulators' integer digits).
+  ExactSum s[9];
   for (std::size_t i = 0; i < p_.size(); ++i) {
     const double m = p_.mass[i];
-    e.kin += 0.5 * m * norm2(p_.vel[i]);
-    e.therm += m * p_.u[i];
-    e.pot += 0.5 * m * p_.potential[i];
-    e.momentum += m * p_.vel[i];
-    e.angular_momentum += m * cross(p_.pos[i], p_.vel[i]);
+    s[0] += 0.5 * m * norm2(p_.vel[i]);
+    s[1] += m * p_.u[i];
+    s[2] += 0.5 * m * p_.potential[i];
+    const Vec3 mv = m * p_.vel[i], L = m * cross(p_.pos[i], p_.vel[i]);
+    s[3] += mv.x, s[4] += mv.y, s[5] += mv.z;
+    s[6] += L.x, s[7] += L.y, s[8] += L.z;
   }
+  domain_.comm().allreduce_sum(s, 9);
+  e.kin = s[0].value();
+  e.therm = s[1].value();
+  e.pot = s[2].value();
+  e.momentum = Vec3(s[3].value(), s[4].value(), s[5].value());
+  e.angular_momentum = Vec3(s[6].value(), s[7].value(), s[8].value());
   if (!gravity_) e.pot = 0.0;
   e.tot = e.kin + e.therm + e.pot;
   return e;
@@ -315,7 +329,7 @@ void Simulation::check_ranks_agree() const {
   // that diverged (a bug, a hardware fault) would make the ranks wait for each other in
   // different exchanges for ever: compare a hash of the state and stop all of them.
   const Comm& comm = domain_.comm();
-  if (comm.size() == 1) return;
+  if (comm.size() == 1 || domain_.distributed()) return;  // (distributed: each rank its own particles)
   std::uint64_t h = 1469598103934665603ULL;  // FNV-1a over 64-bit words (a check, not a checksum)
   auto mix = [&h](const void* data, std::size_t bytes) {
     const unsigned char* b = static_cast<const unsigned char*>(data);
@@ -350,14 +364,18 @@ void Simulation::check_finite() const {
   auto first_ids = [&](const std::vector<std::size_t>& v, std::ostringstream& msg) {
     for (std::size_t k = 0; k < std::min<std::size_t>(v.size(), 5); ++k) msg << " " << p_.id[v[k]];
   };
+  std::string mine;  // (MPI: the report of the lowest rank that has one, on every rank)
   if (!bad.empty()) {
     std::ostringstream msg;
     msg << "non-finite values at step " << step_ << ", time " << time_ << " in " << bad.size()
         << " particles; first IDs:";
     first_ids(bad, msg);
-    throw RunFailure(msg.str());
+    mine = msg.str();
+  } else if (!negative_u.empty()) {
+    mine = at_step() + negative_u_report(p_, negative_u);
   }
-  if (!negative_u.empty()) throw_negative_u(negative_u);
+  const std::string msg = domain_.comm().first_message(mine);
+  if (!msg.empty()) throw RunFailure(msg);
 }
 
 void Simulation::throw_negative_u(const std::vector<std::size_t>& neg) const {
@@ -377,7 +395,13 @@ SnapshotMeta Simulation::snapshot_meta() const {
 }
 
 void Simulation::write_snapshot_file(const std::string& path) const {
-  // Every rank: the MPI build's ranks write the file together (io/file_writers.hpp).
+  // Every rank: the MPI build's ranks write the file together (io/file_writers.hpp), each
+  // its rows of every particle (gathered: domain.hpp).
+  if (domain_.distributed()) {
+    const Particles all = domain_.gather_all();
+    write_snapshot(path, all, snapshot_meta(), file_writers(domain_.comm(), all.size()));
+    return;
+  }
   write_snapshot(path, p_, snapshot_meta(), file_writers(domain_.comm(), p_.size()));
 }
 
@@ -417,7 +441,12 @@ void Simulation::write_checkpoint() {
     st.clocks["tree_half"] = tree.root_half();
   }
   const std::string path = numbered(out_dir_, "restart", checkpoint_index_);
-  write_restart(path, p_, snapshot_meta(), st, file_writers(domain_.comm(), p_.size()));
+  if (domain_.distributed()) {
+    const Particles all = domain_.gather_all();
+    write_restart(path, all, snapshot_meta(), st, file_writers(domain_.comm(), all.size()));
+  } else {
+    write_restart(path, p_, snapshot_meta(), st, file_writers(domain_.comm(), p_.size()));
+  }
   // Keep the newest two restart files of this run.
   on_root(domain_.comm(), [&] {
     if (folder_) folder_->prune_restart_files_below(checkpoint_index_ - 1);
@@ -498,10 +527,15 @@ void Simulation::restart(const std::string& file) {
     timeline_.t1 = clock("block_t1");
     timeline_.ti = counter("block_ti");
     timeline_.active_since_build = counter("block_updates_since_build");
-    if (counter("tree_built"))
-      domain_.tree().rebuild_from_keys(p_, domain_.box(), kernel_.support(),
-                                       Vec3(clock("tree_cx"), clock("tree_cy"), clock("tree_cz")), clock("tree_half"));
+    const Vec3 root(clock("tree_cx"), clock("tree_cy"), clock("tree_cz"));
+    if (counter("tree_built") && domain_.comm().size() > 1) {
+      domain_.keep_slice();
+      domain_.distribute_from_keys(kernel_.support(), root, clock("tree_half"));
+    } else if (counter("tree_built")) {
+      domain_.tree().rebuild_from_keys(p_, domain_.box(), kernel_.support(), root, clock("tree_half"));
+    }
   }
+  domain_.keep_slice();  // (MPI, a file read whole: each rank its share; no-op once distributed)
   if (!(t_end_ > time_ + kTimeEps * t_scale)) {
     std::ostringstream msg;
     msg << "time.end = " << t_end_ << " is not after the time of the restart file " << file << " (t = "
@@ -548,6 +582,7 @@ void Simulation::write_energy_row() {
   const Energies e = energies();
   double alpha_max = 0;
   for (double a : p_.alpha) alpha_max = std::max(alpha_max, a);
+  domain_.comm().allreduce_max(&alpha_max, 1);
   const double rel = relative_energy_error(e);
   e_rel_max_ = std::max(e_rel_max_, std::abs(rel));
   std::ostringstream out;
@@ -560,10 +595,15 @@ void Simulation::write_energy_row() {
 }
 
 void Simulation::write_summary(double wall_s) const {
-  on_root(domain_.comm(), [&] { write_summary_file(wall_s); });
+  const Energies e = energies();  // (collective: before rank 0 alone writes)
+  // bytes sent by rank 0 (each rank sends about as much), by kind
+  const Comm& c = domain_.comm();
+  const double sent[4] = {c.sent_bytes(Comm::kHalo), c.sent_bytes(Comm::kTree), c.sent_bytes(Comm::kMigration),
+                          c.sent_bytes(Comm::kResults)};
+  on_root(domain_.comm(), [&] { write_summary_file(wall_s, e, sent); });
 }
 
-void Simulation::write_summary_file(double wall_s) const {
+void Simulation::write_summary_file(double wall_s, const Energies& e, const double sent[4]) const {
   const fs::path path = fs::path(out_dir_) / "summary.json";
   const fs::path tmp = path.string() + ".tmp";
   // JSON has no NaN or infinity: such values are written as null.
@@ -575,11 +615,10 @@ void Simulation::write_summary_file(double wall_s) const {
   };
   {
     std::ofstream out(tmp);
-    const Energies e = energies();
     out << "{\n"
         << "  \"steps\": " << step_ << ",\n"
         << "  \"time\": " << num(time_) << ",\n"
-        << "  \"particles\": " << p_.size() << ",\n"
+        << "  \"particles\": " << domain_.global_count() << ",\n"
         << "  \"wall_s\": " << num(wall_s) << ",\n"
         << "  \"particle_updates\": " << particle_updates_ << ",\n"
         << "  \"updates_per_second\": " << num(wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0) << ",\n"
@@ -587,6 +626,10 @@ void Simulation::write_summary_file(double wall_s) const {
         << "  \"ranks\": " << domain_.comm().size() << ",\n"
         << "  \"exchange_bytes_received\": " << num(domain_.bytes_received()) << ",\n"
         << "  \"file_writers\": " << domain_.comm().size() << ",\n"
+        << "  \"halo_bytes_sent\": " << num(sent[0]) << ",\n"
+        << "  \"tree_bytes_sent\": " << num(sent[1]) << ",\n"
+        << "  \"migration_bytes_sent\": " << num(sent[2]) << ",\n"
+        << "  \"gathered_bytes_sent\": " << num(sent[3]) << ",\n"
         << "  \"h_iterations_per_particle\": "
         << num(density_solved_ ? static_cast<double>(h_iterations_) / static_cast<double>(density_solved_) : 0.0) << ",\n"
         << "  \"h_bisections\": " << h_bisections_ << ",\n"
@@ -710,13 +753,25 @@ void Simulation::global_step(double dt_min) {
   if (!(dt >= dt_min)) {
     std::ostringstream msg;
     msg << "time step collapse at step " << step_ << ", time " << time_ << ": dt = " << dt << " < time.dt_min = " << dt_min;
-    // Name the particles with the smallest Courant steps.
+    // Name the particles with the smallest Courant steps (over every rank).
     std::vector<std::size_t> idx(p_.size());
     for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
     std::partial_sort(idx.begin(), idx.begin() + std::min<std::size_t>(5, idx.size()), idx.end(),
                       [&](std::size_t a, std::size_t b) { return p_.h[a] / p_.vsig_max[a] < p_.h[b] / p_.vsig_max[b]; });
+    const Comm& comm = domain_.comm();
+    std::vector<double> mine(10, std::numeric_limits<double>::infinity()), all(10 * comm.size());
+    for (std::size_t k = 0; k < std::min<std::size_t>(5, idx.size()); ++k) {
+      mine[2 * k] = p_.h[idx[k]] / p_.vsig_max[idx[k]];
+      mine[2 * k + 1] = static_cast<double>(p_.id[idx[k]]);
+    }
+    comm.allgatherv(mine.data(), std::vector<long long>(comm.size(), 10), all.data());
+    std::vector<std::pair<double, double>> worst;
+    for (std::size_t k = 0; k + 1 < all.size(); k += 2)
+      if (all[k] != std::numeric_limits<double>::infinity()) worst.emplace_back(all[k], all[k + 1]);
+    std::stable_sort(worst.begin(), worst.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
     msg << "; worst IDs:";
-    for (std::size_t k = 0; k < std::min<std::size_t>(5, idx.size()); ++k) msg << " " << p_.id[idx[k]];
+    for (std::size_t k = 0; k < std::min<std::size_t>(5, worst.size()); ++k)
+      msg << " " << static_cast<std::uint64_t>(worst[k].second);
     throw RunFailure(msg.str());
   }
   step(dt);
@@ -755,7 +810,7 @@ int Simulation::run() {
     bool synchronised = true;
     if (individual_) {
       if (!timeline_.open) timeline_.begin(time_, next_sync_target());
-      synchronised = block_step() == p_.size();
+      synchronised = block_step() == domain_.global_count();
       ++steps_this_run;
       check_finite();
     } else {

@@ -103,7 +103,7 @@ class Simulation {
   void write_checkpoint();
   void write_energy_row();
   void write_summary(double wall_s) const;
-  void write_summary_file(double wall_s) const;  // rank 0's part
+  void write_summary_file(double wall_s, const Energies& e, const double sent[4]) const;  // rank 0's part
   void progress_line(bool final_line);
   void check_finite() const;
   void check_ranks_agree() const;  // MPI: every rank's particles bitwise the same

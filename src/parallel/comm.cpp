@@ -12,6 +12,27 @@
 
 namespace emden {
 
+void Comm::allreduce_sum(ExactSum* sums, std::size_t n) const {
+  if (size_ == 1 || n == 0) return;
+  const int D = ExactSum::digit_count();
+  std::vector<std::int64_t> d(n * D);
+  std::vector<double> nf(n), all(n * size_);
+  for (std::size_t k = 0; k < n; ++k) {
+    sums[k].normalize();
+    std::memcpy(d.data() + k * D, sums[k].digits(), D * sizeof(std::int64_t));
+    nf[k] = sums[k].nonfinite();
+  }
+  allreduce_sum(d.data(), d.size());
+  allgatherv(nf.data(), std::vector<long long>(size_, static_cast<long long>(n)), all.data());
+  for (std::size_t k = 0; k < n; ++k) {
+    std::memcpy(sums[k].digits(), d.data() + k * D, D * sizeof(std::int64_t));
+    sums[k].normalize();
+    double s = 0.0;  // (inf and nan only: in rank order)
+    for (int r = 0; r < size_; ++r) s += all[r * n + k];
+    sums[k].nonfinite() = s;
+  }
+}
+
 #ifdef EMDEN_MPI
 
 namespace {
@@ -83,6 +104,55 @@ void Comm::allreduce_min(int* data, std::size_t n) const {
   if (size_ == 1 || n == 0) return;
   check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_INT, MPI_MIN, MPI_COMM_WORLD), "MPI_Allreduce");
 }
+void Comm::allreduce_min(double* data, std::size_t n) const {
+  if (size_ == 1 || n == 0) return;
+  check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_DOUBLE, MPI_MIN, MPI_COMM_WORLD), "MPI_Allreduce");
+}
+void Comm::allreduce_max(double* data, std::size_t n) const {
+  if (size_ == 1 || n == 0) return;
+  check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD), "MPI_Allreduce");
+}
+void Comm::allreduce_min(std::int64_t* data, std::size_t n) const {
+  if (size_ == 1 || n == 0) return;
+  check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_INT64_T, MPI_MIN, MPI_COMM_WORLD), "MPI_Allreduce");
+}
+void Comm::alltoallv_bytes(const std::vector<std::vector<unsigned char>>& send,
+                           std::vector<std::vector<unsigned char>>& recv, Traffic kind) const {
+  recv.assign(size_, {});
+  if (size_ == 1) {
+    recv[0] = send[0];
+    return;
+  }
+  std::vector<long long> scount(size_), rcount(size_);
+  for (int r = 0; r < size_; ++r) scount[r] = static_cast<long long>(send[r].size());
+  check(MPI_Alltoall(scount.data(), 1, MPI_LONG_LONG, rcount.data(), 1, MPI_LONG_LONG, MPI_COMM_WORLD),
+        "MPI_Alltoall");
+  std::vector<int> sc(size_), sd(size_), rc(size_), rd(size_);
+  std::vector<unsigned char> sbuf, rbuf;
+  long long so = 0, ro = 0;
+  for (int r = 0; r < size_; ++r) {
+    if (scount[r] > INT_MAX || rcount[r] > INT_MAX || so > INT_MAX || ro > INT_MAX)
+      throw std::runtime_error("alltoallv: message over 2^31 bytes");
+    sc[r] = static_cast<int>(scount[r]);
+    sd[r] = static_cast<int>(so);
+    rc[r] = static_cast<int>(rcount[r]);
+    rd[r] = static_cast<int>(ro);
+    so += scount[r];
+    ro += rcount[r];
+  }
+  sbuf.resize(static_cast<std::size_t>(so));
+  for (int r = 0; r < size_; ++r)
+    if (sc[r]) std::memcpy(sbuf.data() + sd[r], send[r].data(), send[r].size());
+  rbuf.resize(static_cast<std::size_t>(ro));
+  check(MPI_Alltoallv(sbuf.data(), sc.data(), sd.data(), MPI_BYTE, rbuf.data(), rc.data(), rd.data(), MPI_BYTE,
+                      MPI_COMM_WORLD),
+        "MPI_Alltoallv");
+  for (int r = 0; r < size_; ++r) {
+    recv[r].assign(rbuf.begin() + rd[r], rbuf.begin() + rd[r] + rc[r]);
+    if (r != rank_) sent_[kind] += static_cast<double>(sc[r]);
+  }
+  bytes_received_ += static_cast<double>(ro - rcount[rank_]);
+}
 void Comm::allreduce_sum(std::int64_t* data, std::size_t n) const {
   if (size_ == 1 || n == 0) return;
   check(MPI_Allreduce(MPI_IN_PLACE, data, static_cast<int>(n), MPI_INT64_T, MPI_SUM, MPI_COMM_WORLD), "MPI_Allreduce");
@@ -131,6 +201,13 @@ void Comm::allgatherv_bytes(const void* mine, const std::vector<long long>& coun
 }
 void Comm::allreduce_min(int*, std::size_t) const {}
 void Comm::allreduce_sum(std::int64_t*, std::size_t) const {}
+void Comm::allreduce_min(double*, std::size_t) const {}
+void Comm::allreduce_max(double*, std::size_t) const {}
+void Comm::allreduce_min(std::int64_t*, std::size_t) const {}
+void Comm::alltoallv_bytes(const std::vector<std::vector<unsigned char>>& send,
+                           std::vector<std::vector<unsigned char>>& recv, Traffic) const {
+  recv.assign(1, send[0]);
+}
 void Comm::allreduce_max(std::int64_t*, std::size_t) const {}
 void Comm::broadcast(std::string&, int) const {}
 std::string Comm::first_message(const std::string& mine) const { return mine; }

@@ -11,8 +11,11 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
+
+#include "util/exact_sum.hpp"
 
 namespace emden {
 
@@ -40,8 +43,22 @@ class Comm {
   void allgatherv_bytes(const void* mine, const std::vector<long long>& counts, std::size_t elem_bytes,
                         void* all) const;
   void allreduce_min(int* data, std::size_t n) const;
+  // Exact reductions of doubles (minima and maxima do not depend on the order).
+  void allreduce_min(double* data, std::size_t n) const;
+  void allreduce_max(double* data, std::size_t n) const;
+  void allreduce_min(std::int64_t* data, std::size_t n) const;
+  // Personalised exchange: send[r] goes to rank r; returns what each rank sent here (recv[r]
+  // from rank r), bytes moved bit for bit.  Counted in sent_bytes(kind).
+  enum Traffic { kHalo = 0, kTree = 1, kMigration = 2, kResults = 3, kTrafficKinds = 4 };
+  void alltoallv_bytes(const std::vector<std::vector<unsigned char>>& send,
+                       std::vector<std::vector<unsigned char>>& recv, Traffic kind) const;
+  // Bytes this rank sent since the start, by kind (halos, tree data, migration, results).
+  double sent_bytes(Traffic kind) const { return sent_[kind]; }
+  void count_sent(Traffic kind, double bytes) const { sent_[kind] += bytes; }
   void allreduce_sum(std::int64_t* data, std::size_t n) const;
   void allreduce_max(std::int64_t* data, std::size_t n) const;
+  // The exact sums of every rank's accumulators (integer sums of their digits), on every rank.
+  void allreduce_sum(ExactSum* sums, std::size_t n) const;
   std::int64_t max(std::int64_t v) const {
     allreduce_max(&v, 1);
     return v;
@@ -59,6 +76,7 @@ class Comm {
  private:
   int rank_ = 0, size_ = 1;
   mutable double bytes_received_ = 0;
+  mutable double sent_[kTrafficKinds] = {0, 0, 0, 0};
 };
 
 // Runs `io` on rank 0 only (file writes), then gives every rank its outcome: an exception

@@ -151,6 +151,7 @@ std::vector<int> work_groups(const Octree& tree, const ActiveSet* act, const Wor
   for (int gi = 0; gi < static_cast<int>(groups.size()); ++gi) {
     const TreeNode& g = tree.nodes()[groups[gi]];
     if (!range.has(static_cast<std::size_t>(g.begin))) continue;  // another rank's group
+    if (range.only_groups && !range.only_groups[gi]) continue;   // (a pass over some groups only)
     bool any = !act;
     for (int i = g.begin; i < g.begin + g.count && !any; ++i) any = act->active[i];
     if (any) work.push_back(gi);
@@ -193,10 +194,12 @@ inline void active_bounds(const Particles& p, const ActiveSet& act, const TreeNo
 // group's reach).  Measured at N = 10^6: ~35 ranges per group, 0.66x of them with the joins
 // of gaps up to 8 particles, for 8% more candidates.
 constexpr int kRangeGap = 8;
-inline void to_ranges(const std::vector<int>& cand, std::vector<int>& tmp, std::vector<int>& rg) {
+// On a distributed tree (gap 0) only ranges that touch are joined: the particles held there
+// between two leaves need not lie between them in the tree's order.
+inline void to_ranges(const std::vector<int>& cand, std::vector<int>& tmp, std::vector<int>& rg, int gap) {
   tmp.clear();
   for (const int j : cand) {
-    if (!tmp.empty() && j >= tmp.back() && j - tmp.back() <= kRangeGap) {
+    if (!tmp.empty() && j >= tmp.back() && j - tmp.back() <= gap) {
       tmp.back() = j + 1;
     } else {
       tmp.push_back(j);
@@ -374,7 +377,13 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   // takes nodes within kMargin x their support radius too, with the supports of now.
   NeighbourCache& cache = cache_;
   cache.ready = false;
-  if (cache_on_) {
+  if (cache_on_ && range.only_groups) {
+    // a second pass over the groups the first could not complete (a distributed tree whose
+    // halo was incomplete): their lists join the first pass's
+    std::vector<int> merged;
+    std::set_union(cache.work.begin(), cache.work.end(), work.begin(), work.end(), std::back_inserter(merged));
+    cache.work.swap(merged);
+  } else if (cache_on_) {
     const std::vector<TreeNode>& nodes = tree.nodes();
     cache.tree = nodes.data();
     cache.nnodes = nodes.size();
@@ -384,12 +393,14 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
     cache.ranges.resize(groups.size());
     cache.radius.assign(groups.size(), 0.0);
   }
+  const bool partial = tree.partial();
+  std::vector<int> absent_nodes, incomplete_groups;
 
 #pragma omp parallel reduction(+ : total_iter, total_bisect, total_neigh, total_unconv, total_solved) \
     reduction(max : max_iter)
   {
     std::vector<int> my_unconverged;
-    std::vector<int> own_cand;
+    std::vector<int> own_cand, my_absent, my_incomplete;
     std::vector<int> lane_cand[kBatch];
     for (auto& c : lane_cand) c.reserve(1024);
     double lane_r[kBatch];
@@ -440,10 +451,27 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
         if (!(batch.live >> l & 1u)) continue;
         const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
         const double group_r = lane_r[l];
+        // A distributed tree: a leaf this rank does not hold (marker -1 - node) makes the
+        // group wait for the next pass, once Domain has fetched the leaves recorded here.
+        if (partial) {
+          bool complete = true;
+          for (const int j : lane_cand[l])
+            if (j < 0) my_absent.push_back(-1 - j), complete = false;
+          if (!complete) {
+            my_incomplete.push_back(work[w0 + l]);
+            continue;
+          }
+        }
+        // (the counters as they were, should a particle's own walk meet an absent leaf)
+        const std::int64_t c_iter = total_iter, c_bisect = total_bisect, c_neigh = total_neigh,
+                           c_unconv = total_unconv, c_solved = total_solved;
+        const int c_max = max_iter;
+        const std::size_t c_list = my_unconverged.size();
+        bool missing = false;
         // The list kept for forces() as ranges; the particles within group_r of the group's
         // box are all that the h iterations below can reach (cover: want <= group_r).
         if (cache_on_) {
-          to_ranges(lane_cand[l], range_tmp, cache.ranges[work[w0 + l]]);
+          to_ranges(lane_cand[l], range_tmp, cache.ranges[work[w0 + l]], partial ? 0 : kRangeGap);
           cache.radius[work[w0 + l]] = group_r;
         }
         group_block.fill(lane_cand[l], p);
@@ -499,7 +527,9 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
               gather(want, group_block);
             } else {  // h grew past the group's candidates: walk again for this particle
               own_cand.clear();
-              tree.candidates(xi, xi, 1.25 * zeta * h, false, own_cand);
+              const std::size_t before = my_absent.size();
+              tree.candidates(xi, xi, 1.25 * zeta * h, false, own_cand, 1.0, partial ? &my_absent : nullptr);
+              missing = missing || my_absent.size() != before;
               own_block.fill(own_cand, p);
               gather(1.25 * zeta * h, own_block);
             }
@@ -579,6 +609,13 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
           p.pressure[i] = eos_.pressure(rho, p.u[i]);
           p.cs[i] = eos_.sound_speed(rho, p.u[i]);
           total_neigh += nn;
+          if (missing) break;
+        }
+        if (missing) {  // this group again in the next pass (the caller restores its particles)
+          total_iter = c_iter, total_bisect = c_bisect, total_neigh = c_neigh, total_unconv = c_unconv;
+          total_solved = c_solved, max_iter = c_max;
+          my_unconverged.resize(c_list);
+          my_incomplete.push_back(work[w0 + l]);
         }
       }
     }
@@ -586,8 +623,15 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
 #pragma omp critical(emden_unconverged)
       unconverged.insert(unconverged.end(), my_unconverged.begin(), my_unconverged.end());
     }
+    if (!my_absent.empty() || !my_incomplete.empty()) {
+#pragma omp critical(emden_absent)
+      {
+        absent_nodes.insert(absent_nodes.end(), my_absent.begin(), my_absent.end());
+        incomplete_groups.insert(incomplete_groups.end(), my_incomplete.begin(), my_incomplete.end());
+      }
+    }
   }
-  if (range.whole(p.size())) tree.refit(p, zeta);
+  if (range.whole(p.size()) && !tree.partial()) tree.refit(p, zeta);
   cache.ready = cache_on_;
   DensityStats st;
   st.iterations = total_iter;
@@ -600,6 +644,11 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   std::sort(unconverged.begin(), unconverged.end());
   for (std::size_t k = 0; k < std::min<std::size_t>(5, unconverged.size()); ++k)
     st.unconverged_ids.push_back(p.id[unconverged[k]]);
+  std::sort(absent_nodes.begin(), absent_nodes.end());
+  absent_nodes.erase(std::unique(absent_nodes.begin(), absent_nodes.end()), absent_nodes.end());
+  std::sort(incomplete_groups.begin(), incomplete_groups.end());
+  st.absent_nodes.swap(absent_nodes);
+  st.incomplete_groups.swap(incomplete_groups);
   return st;
 }
 
@@ -614,7 +663,7 @@ inline void atomic_min(int* a, int v) {
 }
 }  // namespace
 
-void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkRange range) const {
+HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkRange range) const {
   const double zeta = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
@@ -643,9 +692,12 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
     use_cache = tree.nodes()[k].hsupport <= NeighbourCache::kMargin * static_cast<double>(cache.node_support[k]);
   cache.ready = false;
   std::int64_t from_cache = 0, walked = 0;
+  const bool partial = tree.partial();
+  HaloNeeds needs;
 
 #pragma omp parallel reduction(+ : from_cache, walked)
   {
+    std::vector<int> my_absent, my_incomplete;
 #pragma omp for schedule(static)
     for (int i = 0; i < n; ++i) {
       ForceRecord& r = rec[i];
@@ -711,6 +763,15 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
         if (!(lanes >> l & 1u)) continue;
         const TreeNode& group = tree.nodes()[groups[work[w0 + l]]];
         const std::vector<int>& all = lane_cand[l];
+        if (partial) {  // a leaf this rank does not hold: the group waits for the next pass
+          bool complete = true;
+          for (const int j : all)
+            if (j < 0) my_absent.push_back(-1 - j), complete = false;
+          if (!complete) {
+            my_incomplete.push_back(work[w0 + l]);
+            continue;
+          }
+        }
         block.fill(all, p);
         support2.resize(all.size() + kPad);
         for (std::size_t k = 0; k < all.size(); ++k) support2[k] = zeta * zeta * h[all[k]] * h[all[k]];
@@ -795,9 +856,20 @@ void Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkR
         }
       }
     }
+    if (!my_absent.empty() || !my_incomplete.empty()) {
+#pragma omp critical(emden_absent)
+      {
+        needs.absent_nodes.insert(needs.absent_nodes.end(), my_absent.begin(), my_absent.end());
+        needs.incomplete_groups.insert(needs.incomplete_groups.end(), my_incomplete.begin(), my_incomplete.end());
+      }
+    }
   }
   cache.used += from_cache;
   cache.walked += walked;
+  std::sort(needs.absent_nodes.begin(), needs.absent_nodes.end());
+  needs.absent_nodes.erase(std::unique(needs.absent_nodes.begin(), needs.absent_nodes.end()), needs.absent_nodes.end());
+  std::sort(needs.incomplete_groups.begin(), needs.incomplete_groups.end());
+  return needs;
 }
 
 void Hydro::update_viscosity_switch(Particles& p, double dt_global, const ActiveSet* act) const {

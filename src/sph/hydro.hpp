@@ -57,6 +57,15 @@ struct DensityStats {
   // particle order.  Hydro does not throw: the caller decides (Simulation: RunFailure).
   std::int64_t unconverged = 0;
   std::vector<std::uint64_t> unconverged_ids;
+  // A distributed tree (Domain::distributed): the absent nodes (leaves) the walks met and the
+  // groups (indices into Octree::groups()) that must be solved again once they are fetched.
+  std::vector<int> absent_nodes, incomplete_groups;
+};
+
+// What a loop over a distributed tree could not complete: the absent leaves its walks met
+// and its groups (indices into Octree::groups()) to compute again once they are fetched.
+struct HaloNeeds {
+  std::vector<int> absent_nodes, incomplete_groups;
 };
 
 namespace hydro_detail {
@@ -150,7 +159,9 @@ class Hydro {
   // neighbours with their predicted values.
   // With `range`, only the tree groups that start in it (the records of every particle are
   // still made: all serve as neighbours).
-  void forces(Particles& p, const Octree& tree, const ActiveSet* act = nullptr, WorkRange range = {}) const;
+  // On a distributed tree, groups whose lists meet an absent leaf are skipped (nothing of
+  // theirs written) and returned.
+  HaloNeeds forces(Particles& p, const Octree& tree, const ActiveSet* act = nullptr, WorkRange range = {}) const;
 
   // Time-dependent viscosity switch after density(): Cullen & Dehnen (2010) sets alpha
   // directly; Morris & Monaghan (1997) fills dalpha_dt for the integrator.

@@ -65,6 +65,59 @@ int octant_end(const std::vector<std::uint64_t>& keys, int start, int end, int l
 
 }  // namespace
 
+void Octree::root_cell(const Box& box, const Vec3& lo_in, const Vec3& hi_in, Vec3& center, double& half) {
+  const Vec3 lo = box.periodic ? box.lo : lo_in, hi = box.periodic ? box.hi : hi_in;
+  double side = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
+  if (!(side > 0)) side = 1.0;
+  side *= 1.0 + 1e-12;
+  center = (lo + hi) * 0.5;
+  half = 0.5 * side;
+}
+
+std::uint64_t Octree::morton_key(const Vec3& x, const Vec3& center, double half) {
+  const double side = 2.0 * half;
+  const Vec3 corner = center - Vec3(half, half, half);
+  const double cells = static_cast<double>(1u << kBits);
+  std::uint64_t ijk[3];
+  for (int k = 0; k < 3; ++k) {
+    double f = (x[k] - corner[k]) / side * cells;
+    f = std::min(std::max(f, 0.0), cells - 1.0);
+    ijk[k] = static_cast<std::uint64_t>(f);
+  }
+  return spread_bits(ijk[0]) << 2 | spread_bits(ijk[1]) << 1 | spread_bits(ijk[2]);
+}
+
+void Octree::stable_key_order(const std::vector<std::uint64_t>& keys, std::vector<std::size_t>& order) {
+  if (keys.empty()) {
+    order.clear();
+    return;
+  }
+  radix_order(keys, order);
+}
+
+void Octree::cut_from_keys(const std::vector<std::uint64_t>& keys, const Box& box, const Vec3& center, double half) {
+  box_ = box;
+  nodes_.clear();
+  leaves_.clear();
+  groups_.clear();
+  global_begin_.clear();
+  partial_ = false;
+  if (keys.empty()) return;
+  structure(keys, center, half);
+}
+
+void Octree::set_local_view(const std::vector<int>& begin) {
+  if (global_begin_.empty()) {
+    global_begin_.resize(nodes_.size());
+    for (std::size_t k = 0; k < nodes_.size(); ++k) global_begin_[k] = nodes_[k].begin;
+  }
+  partial_ = false;
+  for (std::size_t k = 0; k < nodes_.size(); ++k) {
+    nodes_[k].begin = begin[k];
+    partial_ = partial_ || begin[k] == kAbsent;
+  }
+}
+
 void Octree::build(Particles& p, const Box& box, double kernel_support,
                    std::vector<std::size_t>* order_out) {
   box_ = box;
@@ -79,8 +132,6 @@ void Octree::build(Particles& p, const Box& box, double kernel_support,
   Vec3 lo, hi;
   if (box.periodic) {
     for (std::size_t i = 0; i < n; ++i) p.pos[i] = box.wrap(p.pos[i]);
-    lo = box.lo;
-    hi = box.hi;
   } else {
     lo = hi = p.pos[0];
     for (const Vec3& x : p.pos)
@@ -89,24 +140,13 @@ void Octree::build(Particles& p, const Box& box, double kernel_support,
         hi[k] = std::max(hi[k], x[k]);
       }
   }
-  double side = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z});
-  if (!(side > 0)) side = 1.0;
-  side *= 1.0 + 1e-12;
-  const Vec3 center = (lo + hi) * 0.5;
-  const Vec3 corner = center - Vec3(0.5 * side, 0.5 * side, 0.5 * side);
-  const double cells = static_cast<double>(1u << kBits);
+  Vec3 center;
+  double half;
+  root_cell(box, lo, hi, center, half);
 
   std::vector<std::uint64_t> key(n);
 #pragma omp parallel for schedule(static) if (n >= 16384)
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint64_t ijk[3];
-    for (int k = 0; k < 3; ++k) {
-      double f = (p.pos[i][k] - corner[k]) / side * cells;
-      f = std::min(std::max(f, 0.0), cells - 1.0);
-      ijk[k] = static_cast<std::uint64_t>(f);
-    }
-    key[i] = spread_bits(ijk[0]) << 2 | spread_bits(ijk[1]) << 1 | spread_bits(ijk[2]);
-  }
+  for (std::size_t i = 0; i < n; ++i) key[i] = morton_key(p.pos[i], center, half);
   // Stable order: equal keys keep their previous relative order (reproducible runs).
   std::vector<std::size_t> order;
   radix_order(key, order);
@@ -121,7 +161,7 @@ void Octree::build(Particles& p, const Box& box, double kernel_support,
     if (order_out) order_out->swap(order);
   }
   std::vector<std::size_t>().swap(order);
-  cut(p, center, 0.5 * side, kernel_support);
+  cut(p, center, half, kernel_support);
 }
 
 void Octree::rebuild_from_keys(Particles& p, const Box& box, double kernel_support, const Vec3& root_center,
@@ -135,10 +175,16 @@ void Octree::rebuild_from_keys(Particles& p, const Box& box, double kernel_suppo
 }
 
 void Octree::cut(const Particles& p, const Vec3& center, double half, double kernel_support) {
+  global_begin_.clear();
+  partial_ = false;
+  structure(p.tree_key, center, half);
+  refit(p, kernel_support);
+}
+
+void Octree::structure(const std::vector<std::uint64_t>& key, const Vec3& center, double half) {
   root_center_ = center;
   root_half_ = half;
-  const std::vector<std::uint64_t>& key = p.tree_key;
-  const std::size_t n = p.size();
+  const std::size_t n = key.size();
   // Exactly the nodes this tree needs: no spare capacity kept over the run (and no
   // reallocation, with old and new arrays side by side, while building).
   const std::size_t count = count_nodes(key, 0, static_cast<int>(n), 0);
@@ -156,7 +202,6 @@ void Octree::cut(const Particles& p, const Vec3& center, double half, double ker
       ++i;
     }
   }
-  refit(p, kernel_support);
 }
 
 // The number of nodes build_node creates for keys [begin, end) at this level (the same
@@ -203,12 +248,15 @@ int Octree::build_node(const std::vector<std::uint64_t>& keys, int begin, int en
 }
 
 void Octree::refit(const Particles& p, double kernel_support) {
-  // Leaves from their particles (in parallel: each is independent), then the other nodes
-  // bottom-up from their children (after them in depth-first order); minima and maxima are
+  refit_leaves(p, kernel_support, 0, static_cast<int>(leaves_.size()));
+  refit_internal();
+}
+
+void Octree::refit_leaves(const Particles& p, double kernel_support, int l0, int l1) {
+  // Leaves from their particles (in parallel: each is independent); minima and maxima are
   // exact, so the nodes do not depend on the threads.
-  const int nleaves = static_cast<int>(leaves_.size());
-#pragma omp parallel for schedule(static) if (nleaves >= 4096)
-  for (int li = 0; li < nleaves; ++li) {
+#pragma omp parallel for schedule(static) if (l1 - l0 >= 4096)
+  for (int li = l0; li < l1; ++li) {
     TreeNode& n = nodes_[leaves_[li]];
     const double inf = std::numeric_limits<double>::infinity();
     Vec3 lo(inf, inf, inf), hi(-inf, -inf, -inf);
@@ -224,21 +272,23 @@ void Octree::refit(const Particles& p, double kernel_support) {
     n.bmax = hi;
     n.hsupport = hs;
   }
+}
+
+void Octree::refit_internal() {
+  // The other nodes bottom-up from their children (after them in depth-first order).
   for (std::size_t ii = nodes_.size(); ii-- > 0;) {
     TreeNode& n = nodes_[ii];
     if (n.leaf) continue;
     const double inf = std::numeric_limits<double>::infinity();
     Vec3 lo(inf, inf, inf), hi(-inf, -inf, -inf);
     double hs = 0.0;
-    {
-      for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes_[c].next) {
-        const TreeNode& ch = nodes_[c];
-        for (int k = 0; k < 3; ++k) {
-          lo[k] = std::min(lo[k], ch.bmin[k]);
-          hi[k] = std::max(hi[k], ch.bmax[k]);
-        }
-        hs = std::max(hs, ch.hsupport);
+    for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes_[c].next) {
+      const TreeNode& ch = nodes_[c];
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], ch.bmin[k]);
+        hi[k] = std::max(hi[k], ch.bmax[k]);
       }
+      hs = std::max(hs, ch.hsupport);
     }
     n.bmin = lo;
     n.bmax = hi;
@@ -263,7 +313,7 @@ double Octree::dist2_box_box(const Vec3& amin, const Vec3& amax, const TreeNode&
 }
 
 void Octree::candidates(const Vec3& gmin, const Vec3& gmax, double radius, bool symmetric,
-                        std::vector<int>& out, double support_scale) const {
+                        std::vector<int>& out, double support_scale, std::vector<int>* absent) const {
   const int nn = static_cast<int>(nodes_.size());
   int i = 0;
   while (i < nn) {
@@ -272,7 +322,11 @@ void Octree::candidates(const Vec3& gmin, const Vec3& gmax, double radius, bool 
     if (dist2_box_box(gmin, gmax, n) >= r * r) {
       i = n.next;
     } else if (n.leaf) {
-      for (int j = n.begin; j < n.begin + n.count; ++j) out.push_back(j);
+      if (n.begin < 0) {
+        if (absent) absent->push_back(i);
+      } else {
+        for (int j = n.begin; j < n.begin + n.count; ++j) out.push_back(j);
+      }
       i = n.next;
     } else {
       ++i;

@@ -62,6 +62,36 @@ class Octree {
   void build(Particles& p, const Box& box, double kernel_support,
              std::vector<std::size_t>* order = nullptr);
 
+  // ---- pieces of build() for a tree whose particles are spread over MPI ranks (Domain):
+  // The root cell of build(): the periodic box's, or the cube around [lo, hi].
+  static void root_cell(const Box& box, const Vec3& lo, const Vec3& hi, Vec3& center, double& half);
+  // Morton key of x in the root cell (as build()).
+  static std::uint64_t morton_key(const Vec3& x, const Vec3& center, double half);
+  // The stable order of keys (new k = old order[k]), as build() sorts.
+  static void stable_key_order(const std::vector<std::uint64_t>& keys, std::vector<std::size_t>& order);
+  // The nodes, leaves and groups over sorted keys (every particle of the run, in order),
+  // with particle indices into that global order; no bounding boxes or supports yet.
+  void cut_from_keys(const std::vector<std::uint64_t>& sorted_keys, const Box& box, const Vec3& center,
+                     double half);
+  // Bounding boxes and supports of the leaves li in [l0, l1) (indices into leaves()) from
+  // the particles, and of the internal nodes from their children (refit() = both over
+  // every leaf).
+  void refit_leaves(const Particles& p, double kernel_support, int l0, int l1);
+  void refit_internal();
+  // A node's particles as this process holds them: begin[k] the index of node k's first
+  // particle in p (its particles contiguous there), or kAbsent where this process does not
+  // hold them all.  Walks meet absent leaves as markers -1 - node (candidates_batch) or in
+  // `absent` (candidates).  global_begin() keeps the indices into the global order.
+  static constexpr int kAbsent = -1;
+  void set_local_view(const std::vector<int>& begin);
+  void set_node_box(int node, const Vec3& bmin, const Vec3& bmax, double hsupport) {
+    nodes_[node].bmin = bmin;
+    nodes_[node].bmax = bmax;
+    nodes_[node].hsupport = hsupport;
+  }
+  const std::vector<int>& global_begin() const { return global_begin_; }
+  bool partial() const { return partial_; }  // some node is absent
+
   // The same tree again from the keys of the last build(), stored in p.tree_key (the
   // particles must still be in that build's order), and that build's root cell: a restart
   // continues with the tree the run had, so that refits give bitwise the same nodes.
@@ -92,7 +122,7 @@ class Octree {
   // within support_scale x the node's own support radius (so j's with zeta h_j > radius are
   // found too).
   void candidates(const Vec3& gmin, const Vec3& gmax, double radius, bool symmetric,
-                  std::vector<int>& out, double support_scale = 1.0) const;
+                  std::vector<int>& out, double support_scale = 1.0, std::vector<int>* absent = nullptr) const;
 
   // candidates() for each live lane of `b`, into out[lane] (appended), in one walk; the
   // same lists, in the same order (octree_simd.inc).  `b` is taken by value: the box's
@@ -106,6 +136,7 @@ class Octree {
  private:
   // Nodes, leaves and groups from the sorted keys in p.tree_key, then refit.
   void cut(const Particles& p, const Vec3& center, double half, double kernel_support);
+  void structure(const std::vector<std::uint64_t>& keys, const Vec3& center, double half);
   std::size_t count_nodes(const std::vector<std::uint64_t>& keys, int begin, int end, int level) const;
   int build_node(const std::vector<std::uint64_t>& keys, int begin, int end, int level,
                  const Vec3& center, double half);
@@ -126,6 +157,8 @@ class Octree {
   std::vector<TreeNode> nodes_;
   std::vector<int> leaves_;
   std::vector<int> groups_;
+  std::vector<int> global_begin_;  // set_local_view: each node's begin in the global order
+  bool partial_ = false;
 };
 
 }  // namespace emden

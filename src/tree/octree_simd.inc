@@ -66,6 +66,10 @@ __attribute__((noinline)) void candidates_batch(const TreeNode* nodes, int nn, c
     if (n.leaf) {
       for (unsigned b = reach; b; b &= b - 1) {
         std::vector<int>& o = out[__builtin_ctz(b)];
+        if (n.begin < 0) {  // a leaf whose particles this rank does not hold (Octree::kAbsent)
+          o.push_back(-1 - i);
+          continue;
+        }
         for (int j = n.begin; j < n.begin + n.count; ++j) o.push_back(j);
       }
       i = n.next;

@@ -1,0 +1,488 @@
+// Domain's distributed state (domain.hpp, "Distributed state"): the global Morton sort and
+// the migration of particles to their pieces, the tree's boxes from the leaves' owners, and
+// the halo copies of other ranks' leaves.
+//
+// Communication, per rank (measured: Comm::sent_bytes): migration sends each particle that
+// changes rank once, every field of the registry; the global sort all-gathers 8 bytes of
+// key per particle (and 8 of measured cost); every refit all-gathers 7 doubles per leaf
+// (the boxes and supports); halos send the named fields of each leaf another rank's walks
+// reach, once when fetched and once per update.
+#include <algorithm>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+#include <type_traits>
+
+#include "domain/domain.hpp"
+#include "gravity/gravity.hpp"
+
+namespace emden {
+
+namespace {
+
+// The registry's fields selected by name (every field for an empty list), in its order.
+std::vector<char> field_mask(const Particles& p, const std::vector<std::string>& names) {
+  std::vector<char> mask;
+  p.for_each_field([&](const char* name, const auto&) {
+    mask.push_back(names.empty() || std::find(names.begin(), names.end(), name) != names.end());
+  });
+  return mask;
+}
+
+std::size_t record_bytes(const Particles& p, const std::vector<char>& mask) {
+  std::size_t b = 0, f = 0;
+  p.for_each_field([&](const char*, const auto& a) {
+    if (mask[f++]) b += sizeof(a[0]);
+  });
+  return b;
+}
+
+// Appends particle i's selected fields to out (bytes, registry order).
+void pack(const Particles& p, const std::vector<char>& mask, std::size_t i, std::vector<unsigned char>& out) {
+  std::size_t f = 0;
+  p.for_each_field([&](const char*, const auto& a) {
+    if (!mask[f++]) return;
+    using T = typename std::decay_t<decltype(a)>::value_type;
+    static_assert(std::is_trivially_copyable<T>::value, "particle fields are moved as bytes");
+    const std::size_t at = out.size();
+    out.resize(at + sizeof(T));
+    std::memcpy(out.data() + at, &a[i], sizeof(T));
+  });
+}
+
+// Reads particle i's selected fields from in (advanced past them).
+void unpack(Particles& p, const std::vector<char>& mask, std::size_t i, const unsigned char*& in) {
+  std::size_t f = 0;
+  p.for_each_field([&](const char*, auto& a) {
+    if (!mask[f++]) return;
+    using T = typename std::decay_t<decltype(a)>::value_type;
+    std::memcpy(&a[i], in, sizeof(T));
+    in += sizeof(T);
+  });
+}
+
+template <class T>
+void append_bytes(std::vector<unsigned char>& out, const T& v) {
+  const std::size_t at = out.size();
+  out.resize(at + sizeof(T));
+  std::memcpy(out.data() + at, &v, sizeof(T));
+}
+template <class T>
+T read_bytes(const unsigned char*& in) {
+  T v;
+  std::memcpy(&v, in, sizeof(T));
+  in += sizeof(T);
+  return v;
+}
+
+}  // namespace
+
+int Domain::owner_of_leaf(int leaf_index) const {
+  return static_cast<int>(std::upper_bound(leaf_piece_.begin(), leaf_piece_.end(), leaf_index) - leaf_piece_.begin()) -
+         1;
+}
+
+void Domain::distribute(double support_ratio, const std::vector<std::vector<double>*>& extra) {
+  distribute_impl(support_ratio, extra, nullptr, 0.0);
+}
+
+void Domain::distribute_from_keys(double support_ratio, const Vec3& root_center, double root_half) {
+  distribute_impl(support_ratio, {}, &root_center, root_half);
+}
+
+void Domain::keep_slice() {
+  const int K = comm_.size(), r = comm_.rank();
+  if (K == 1 || distributed_) return;
+  const std::size_t n = p_.size();
+  const std::size_t a = n * static_cast<std::size_t>(r) / K, b = n * static_cast<std::size_t>(r + 1) / K;
+  std::vector<std::size_t> order(b - a);
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = a + k;
+  Particles q;
+  q.resize(order.size());
+  std::size_t f = 0;
+  std::vector<const void*> src;
+  p_.for_each_field([&](const char*, const auto& arr) { src.push_back(arr.data()); });
+  q.for_each_field([&](const char*, auto& arr) {
+    using T = typename std::decay_t<decltype(arr)>::value_type;
+    const T* from = static_cast<const T*>(src[f++]);
+    std::copy(from + a, from + b, arr.begin());
+  });
+  std::swap(p_, q);
+  cost_.clear();
+  distributed_ = false;  // (until distribute())
+}
+
+Particles Domain::gather_all() const {
+  const int K = comm_.size();
+  if (K == 1 || !distributed_) return p_;
+  std::vector<long long> counts(K);
+  for (int r = 0; r < K; ++r) counts[r] = static_cast<long long>(piece_[r + 1] - piece_[r]);
+  Particles all;
+  all.resize(n_global_);
+  std::size_t f = 0;
+  std::vector<const void*> src;
+  p_.for_each_field([&](const char*, const auto& arr) { src.push_back(arr.data()); });
+  all.for_each_field([&](const char*, auto& arr) {
+    using T = typename std::decay_t<decltype(arr)>::value_type;
+    comm_.allgatherv_bytes(src[f++], counts, sizeof(T), arr.data());
+  });
+  comm_.count_sent(Comm::kResults, static_cast<double>(record_bytes(p_, field_mask(p_, {}))) * own_ * (K - 1));
+  return all;
+}
+
+void Domain::distribute_impl(double support_ratio, const std::vector<std::vector<double>*>& extra,
+                             const Vec3* root_center, double root_half) {
+  const int K = comm_.size(), me = comm_.rank();
+  if (distributed_) drop_halo();
+  distributed_ = true;
+  const std::size_t n = p_.size();
+  const double inf = std::numeric_limits<double>::infinity();
+
+  // ---- the root cell of all particles (exact minima and maxima)
+  Vec3 lo(inf, inf, inf), hi(-inf, -inf, -inf);
+  if (box_.periodic) {
+    if (!root_center)  // (the stored tree's particles stay where they are, as rebuild_from_keys leaves them)
+      for (std::size_t i = 0; i < n; ++i) p_.pos[i] = box_.wrap(p_.pos[i]);
+  } else {
+    for (const Vec3& x : p_.pos)
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], x[k]);
+        hi[k] = std::max(hi[k], x[k]);
+      }
+  }
+  double ext[6] = {lo.x, lo.y, lo.z, -hi.x, -hi.y, -hi.z};
+  comm_.allreduce_min(ext, 6);
+  lo = Vec3(ext[0], ext[1], ext[2]);
+  hi = Vec3(-ext[3], -ext[4], -ext[5]);
+  Vec3 center;
+  double half;
+  if (root_center) {  // the stored tree: its keys and root cell
+    center = *root_center;
+    half = root_half;
+  } else {
+    Octree::root_cell(box_, lo, hi, center, half);
+    p_.tree_key.resize(n);
+    for (std::size_t i = 0; i < n; ++i) p_.tree_key[i] = Octree::morton_key(p_.pos[i], center, half);
+  }
+
+  // ---- every key, in the previous global order (the ranks' slices in rank order)
+  std::vector<long long> counts(K, 0);
+  {
+    const long long mine = static_cast<long long>(n);
+    comm_.allgatherv_bytes(&mine, std::vector<long long>(K, 1), sizeof(long long), counts.data());
+  }
+  long long N = 0, old_first = 0;
+  for (int r = 0; r < K; ++r) {
+    if (r < me) old_first += counts[r];
+    N += counts[r];
+  }
+  std::vector<std::uint64_t> keys(static_cast<std::size_t>(N));
+  comm_.allgatherv_bytes(p_.tree_key.data(), counts, sizeof(std::uint64_t), keys.data());
+  comm_.count_sent(Comm::kTree, 8.0 * static_cast<double>(n) * (K - 1));
+  std::vector<std::size_t> order;
+  Octree::stable_key_order(keys, order);
+  {
+    std::vector<std::uint64_t> sorted(keys.size());
+    for (std::size_t k = 0; k < order.size(); ++k) sorted[k] = keys[order[k]];
+    keys.swap(sorted);
+  }
+  tree_.cut_from_keys(keys, box_, center, half);
+  std::vector<std::uint64_t>().swap(keys);
+
+  // ---- pieces of equal measured cost, cut at gravity-group starts
+  cost_.resize(n, 0.0);
+  int measured = 1;
+  for (std::size_t i = 0; i < n && measured; ++i) measured = cost_[i] > 0;
+  comm_.allreduce_min(&measured, 1);
+  std::vector<double> weight;
+  if (measured) {
+    std::vector<double> all(static_cast<std::size_t>(N));
+    comm_.allgatherv(cost_.data(), counts, all.data());
+    comm_.count_sent(Comm::kTree, 8.0 * static_cast<double>(n) * (K - 1));
+    weight.resize(all.size());
+    for (std::size_t k = 0; k < order.size(); ++k) weight[k] = all[order[k]];
+  }
+  const std::vector<int> starts = Gravity::group_starts(tree_);
+  {
+    std::vector<double> below(starts.size() + 1, 0.0);
+    double w = 0.0;
+    std::size_t s = 0;
+    for (std::size_t k = 0; k < static_cast<std::size_t>(N); ++k) {
+      while (s < starts.size() && static_cast<std::size_t>(starts[s]) == k) below[s++] = w;
+      w += measured ? weight[k] : 1.0;
+    }
+    piece_.assign(K + 1, static_cast<std::size_t>(N));
+    piece_[0] = 0;
+    std::size_t c = 0;
+    for (int r = 1; r < K; ++r) {
+      const double target = w * r / K;
+      while (c < starts.size() && below[c] < target) ++c;
+      piece_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) : static_cast<std::size_t>(N);
+      piece_[r] = std::max(piece_[r], piece_[r - 1]);
+    }
+  }
+  std::vector<double>().swap(weight);
+
+  // ---- migration: every particle to the rank of its new place, with every field
+  std::vector<std::size_t> place(static_cast<std::size_t>(N));  // old global index -> new
+  for (std::size_t k = 0; k < order.size(); ++k) place[order[k]] = k;
+  std::vector<std::size_t>().swap(order);
+  const std::vector<char> all_fields = field_mask(p_, {});
+  std::vector<std::vector<unsigned char>> send(K), recv;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t k = place[static_cast<std::size_t>(old_first) + i];
+    const int dest = static_cast<int>(std::upper_bound(piece_.begin(), piece_.end(), k) - piece_.begin()) - 1;
+    std::vector<unsigned char>& out = send[dest];
+    append_bytes(out, static_cast<std::uint64_t>(k));
+    pack(p_, all_fields, i, out);
+    append_bytes(out, cost_[i]);
+    for (const std::vector<double>* e : extra) append_bytes(out, (*e)[i]);
+  }
+  std::vector<std::size_t>().swap(place);
+  comm_.alltoallv_bytes(send, recv, Comm::kMigration);
+  send.clear();
+  const std::size_t mine = piece_[me + 1] - piece_[me];
+  Particles q;
+  q.resize(mine);
+  std::vector<double> cost(mine, 0.0);
+  std::vector<std::vector<double>> ex(extra.size(), std::vector<double>(mine));
+  const std::size_t rec = 8 + record_bytes(p_, all_fields) + 8 * (1 + extra.size());
+  std::size_t got = 0;
+  for (int r = 0; r < K; ++r) {
+    const unsigned char* in = recv[r].data();
+    const std::size_t m = recv[r].size() / rec;
+    for (std::size_t t = 0; t < m; ++t) {
+      const std::size_t i = read_bytes<std::uint64_t>(in) - piece_[me];
+      unpack(q, all_fields, i, in);
+      cost[i] = read_bytes<double>(in);
+      for (auto& e : ex) e[i] = read_bytes<double>(in);
+    }
+    got += m;
+  }
+  if (got != mine) throw std::logic_error("Domain::distribute: particles lost in the migration");
+  recv.clear();
+  std::swap(p_, q);
+  cost_.swap(cost);
+  for (std::size_t e = 0; e < extra.size(); ++e) extra[e]->swap(ex[e]);
+  own_ = mine;
+  n_global_ = static_cast<std::size_t>(N);
+
+  // ---- this rank's leaves, each rank's first leaf, the tree's view of the particles here
+  const std::vector<int>& leaves = tree_.leaves();
+  const std::vector<TreeNode>& nodes = tree_.nodes();
+  leaf_piece_.assign(K + 1, static_cast<int>(leaves.size()));
+  for (int r = 0; r <= K; ++r) {
+    const std::size_t first = piece_[r];
+    leaf_piece_[r] = static_cast<int>(
+        std::partition_point(leaves.begin(), leaves.end(),
+                             [&](int l) { return static_cast<std::size_t>(nodes[l].begin) < first; }) -
+        leaves.begin());
+  }
+  leaf0_ = leaf_piece_[me];
+  leaf1_ = leaf_piece_[me + 1];
+  halo_from_.assign(K, {});
+  exported_.assign(K, {});
+  leaf_at_.assign(leaves.size(), -1);
+  update_view();
+  refit_distributed(support_ratio);
+}
+
+void Domain::update_view() {
+  const std::vector<TreeNode>& nodes = tree_.nodes();
+  const std::vector<int>& gb = tree_.global_begin();
+  const std::size_t nn = nodes.size();
+  auto global_begin = [&](std::size_t k) { return gb.empty() ? nodes[k].begin : gb[k]; };
+  std::vector<int> b(nn, Octree::kAbsent);
+  const std::vector<int>& leaves = tree_.leaves();
+  const long long F = static_cast<long long>(piece_[comm_.rank()]);
+  for (int li = leaf0_; li < leaf1_; ++li) b[leaves[li]] = static_cast<int>(global_begin(leaves[li]) - F);
+  for (int q = 0; q < comm_.size(); ++q)
+    for (int li : halo_from_[q]) b[leaves[li]] = static_cast<int>(leaf_at_[li]);
+  // An internal node is held where all its children are, one after another.
+  for (std::size_t ii = nn; ii-- > 0;) {
+    const TreeNode& n = nodes[ii];
+    if (n.leaf) continue;
+    int first = Octree::kAbsent;
+    long long expect = -1;
+    bool ok = true;
+    for (int c = static_cast<int>(ii) + 1; c < n.next && ok; c = nodes[c].next) {
+      if (b[c] == Octree::kAbsent || (expect >= 0 && b[c] != expect)) ok = false;
+      if (first == Octree::kAbsent) first = b[c];
+      expect = static_cast<long long>(b[c]) + nodes[c].count;
+    }
+    b[ii] = ok ? first : Octree::kAbsent;
+  }
+  tree_.set_local_view(b);
+}
+
+void Domain::refit_distributed(double support_ratio) {
+  if (!distributed_) {
+    tree_.refit(p_, support_ratio);
+    return;
+  }
+  const int K = comm_.size();
+  tree_.refit_leaves(p_, support_ratio, leaf0_, leaf1_);
+  const std::vector<int>& leaves = tree_.leaves();
+  const std::vector<TreeNode>& nodes = tree_.nodes();
+  constexpr int kPer = 7;
+  std::vector<double> mine(static_cast<std::size_t>(leaf1_ - leaf0_) * kPer);
+  for (int li = leaf0_; li < leaf1_; ++li) {
+    const TreeNode& n = nodes[leaves[li]];
+    double* d = mine.data() + static_cast<std::size_t>(li - leaf0_) * kPer;
+    d[0] = n.bmin.x, d[1] = n.bmin.y, d[2] = n.bmin.z;
+    d[3] = n.bmax.x, d[4] = n.bmax.y, d[5] = n.bmax.z;
+    d[6] = n.hsupport;
+  }
+  std::vector<long long> counts(K);
+  for (int r = 0; r < K; ++r) counts[r] = static_cast<long long>(leaf_piece_[r + 1] - leaf_piece_[r]) * kPer;
+  std::vector<double> all(leaves.size() * kPer);
+  comm_.allgatherv(mine.data(), counts, all.data());
+  comm_.count_sent(Comm::kTree, 8.0 * static_cast<double>(mine.size()) * (K - 1));
+  for (std::size_t li = 0; li < leaves.size(); ++li) {
+    const double* d = all.data() + li * kPer;
+    tree_.set_node_box(leaves[li], Vec3(d[0], d[1], d[2]), Vec3(d[3], d[4], d[5]), d[6]);
+  }
+  tree_.refit_internal();
+}
+
+void Domain::fetch_halo(const std::vector<int>& want, const std::vector<std::string>& names) {
+  const int K = comm_.size(), me = comm_.rank();
+  const std::vector<int>& leaves = tree_.leaves();
+  const std::vector<TreeNode>& nodes = tree_.nodes();
+  const std::vector<int>& gb = tree_.global_begin();
+  // ---- the leaves wanted, not held yet, by owner
+  std::vector<std::vector<int>> ask(K);
+  {
+    std::vector<int> lv;
+    for (int x : want) {
+      const auto a = std::lower_bound(leaves.begin(), leaves.end(), x);
+      const auto b = std::lower_bound(a, leaves.end(), nodes[x].next);
+      for (auto it = a; it != b; ++it) lv.push_back(static_cast<int>(it - leaves.begin()));
+    }
+    std::sort(lv.begin(), lv.end());
+    lv.erase(std::unique(lv.begin(), lv.end()), lv.end());
+    for (int li : lv) {
+      if ((li >= leaf0_ && li < leaf1_) || leaf_at_[li] >= 0) continue;
+      ask[owner_of_leaf(li)].push_back(li);
+    }
+  }
+  std::vector<std::vector<unsigned char>> send(K), recv;
+  for (int q = 0; q < K; ++q)
+    for (int li : ask[q]) append_bytes(send[q], static_cast<std::int32_t>(li));
+  comm_.alltoallv_bytes(send, recv, Comm::kHalo);
+  // ---- as owner: the particles of the leaves each rank asked for, in its order
+  const std::vector<char> mask = field_mask(p_, names);
+  const long long F = static_cast<long long>(piece_[me]);
+  for (int r = 0; r < K; ++r) {
+    send[r].clear();
+    const unsigned char* in = recv[r].data();
+    const std::size_t m = recv[r].size() / sizeof(std::int32_t);
+    for (std::size_t t = 0; t < m; ++t) {
+      const int li = read_bytes<std::int32_t>(in);
+      const int node = leaves[li];
+      const std::size_t first = static_cast<std::size_t>(gb[node] - F);
+      for (int j = 0; j < nodes[node].count; ++j) pack(p_, mask, first + j, send[r]);
+      exported_[r].push_back(li);
+    }
+  }
+  comm_.alltoallv_bytes(send, recv, Comm::kHalo);
+  send.clear();
+  // ---- as receiver: appended after what is held already (which never moves while the
+  // loops of a step keep indices into it)
+  std::size_t add = 0;
+  for (int q = 0; q < K; ++q)
+    for (int li : ask[q]) add += static_cast<std::size_t>(nodes[leaves[li]].count);
+  std::size_t at = p_.size();
+  p_.resize(at + add);
+  for (int q = 0; q < K; ++q) {
+    const unsigned char* in = recv[q].data();
+    for (int li : ask[q]) {
+      leaf_at_[li] = static_cast<long long>(at);
+      for (int j = 0; j < nodes[leaves[li]].count; ++j) unpack(p_, mask, at++, in);
+      halo_from_[q].push_back(li);
+    }
+  }
+  update_view();
+}
+
+void Domain::update_halo(const std::vector<std::string>& names) {
+  const int K = comm_.size(), me = comm_.rank();
+  const std::vector<int>& leaves = tree_.leaves();
+  const std::vector<TreeNode>& nodes = tree_.nodes();
+  const std::vector<int>& gb = tree_.global_begin();
+  const std::vector<char> mask = field_mask(p_, names);
+  const long long F = static_cast<long long>(piece_[me]);
+  std::vector<std::vector<unsigned char>> send(K), recv;
+  for (int r = 0; r < K; ++r)
+    for (int li : exported_[r]) {
+      const int node = leaves[li];
+      const std::size_t first = static_cast<std::size_t>(gb[node] - F);
+      for (int j = 0; j < nodes[node].count; ++j) pack(p_, mask, first + j, send[r]);
+    }
+  comm_.alltoallv_bytes(send, recv, Comm::kHalo);
+  for (int q = 0; q < K; ++q) {
+    if (q == me) continue;
+    const unsigned char* in = recv[q].data();
+    for (int li : halo_from_[q]) {
+      std::size_t at = static_cast<std::size_t>(leaf_at_[li]);
+      for (int j = 0; j < nodes[leaves[li]].count; ++j) unpack(p_, mask, at++, in);
+    }
+  }
+}
+
+void Domain::reduce_halo_min(std::vector<int>& wake) {
+  const int K = comm_.size(), me = comm_.rank();
+  const std::vector<int>& leaves = tree_.leaves();
+  const std::vector<TreeNode>& nodes = tree_.nodes();
+  const std::vector<int>& gb = tree_.global_begin();
+  std::vector<std::vector<unsigned char>> send(K), recv;
+  for (int q = 0; q < K; ++q) {
+    if (q == me) continue;
+    for (int li : halo_from_[q]) {
+      std::size_t at = static_cast<std::size_t>(leaf_at_[li]);
+      for (int j = 0; j < nodes[leaves[li]].count; ++j) append_bytes(send[q], static_cast<std::int32_t>(wake[at++]));
+    }
+  }
+  comm_.alltoallv_bytes(send, recv, Comm::kHalo);
+  const long long F = static_cast<long long>(piece_[me]);
+  for (int r = 0; r < K; ++r) {
+    if (r == me) continue;
+    const unsigned char* in = recv[r].data();
+    for (int li : exported_[r]) {
+      const int node = leaves[li];
+      const std::size_t first = static_cast<std::size_t>(gb[node] - F);
+      for (int j = 0; j < nodes[node].count; ++j)
+        wake[first + j] = std::min(wake[first + j], static_cast<int>(read_bytes<std::int32_t>(in)));
+    }
+  }
+}
+
+std::vector<int> Domain::local_in_global_order() const {
+  std::vector<int> out;
+  out.reserve(p_.size());
+  const std::vector<int>& leaves = tree_.leaves();
+  const std::vector<TreeNode>& nodes = tree_.nodes();
+  const std::vector<int>& gb = tree_.global_begin();
+  const long long F = static_cast<long long>(distributed_ ? piece_[comm_.rank()] : 0);
+  for (std::size_t li = 0; li < leaves.size(); ++li) {
+    long long at = -1;
+    if (static_cast<int>(li) >= leaf0_ && static_cast<int>(li) < leaf1_) at = gb[leaves[li]] - F;
+    else if (leaf_at_[li] >= 0) at = leaf_at_[li];
+    if (at < 0) continue;
+    for (int j = 0; j < nodes[leaves[li]].count; ++j) out.push_back(static_cast<int>(at + j));
+  }
+  return out;
+}
+
+void Domain::drop_halo() {
+  if (!distributed_) return;
+  p_.resize(own_);
+  for (auto& h : halo_from_) {
+    for (int li : h) leaf_at_[li] = -1;
+    h.clear();
+  }
+  for (auto& e : exported_) e.clear();
+  update_view();
+}
+
+}  // namespace emden
