@@ -189,14 +189,14 @@ int run_main(int argc, char** argv) {
         // shifted into a box for SWIFT, and no XDMF file is written beside it.
         emden::SnapshotMeta meta = sim.snapshot_meta();
         meta.initial_conditions = true;
-        emden::write_snapshot(cli.output, sim.particles(), meta,
-                              emden::file_writers(emden::Comm::world(), sim.particles().size()));
+        const emden::Particles all = sim.domain().gather_all();  // (MPI: each rank holds its piece)
+        emden::write_snapshot(cli.output, all, meta, emden::file_writers(emden::Comm::world(), all.size()));
       } catch (const emden::InputError&) {
         throw;
       } catch (const std::exception& e) {
         throw emden::InputError(std::string("-o: ") + e.what());
       }
-      std::fprintf(stderr, "emden: wrote %zu particles to %s\n", sim.particles().size(), cli.output.c_str());
+      std::fprintf(stderr, "emden: wrote %zu particles to %s\n", sim.domain().global_count(), cli.output.c_str());
       return 0;
     }
     emden::Simulation sim(params);

@@ -207,10 +207,10 @@ std::size_t Simulation::block_step() {
 
 void Simulation::relax(const Relaxation& rx) {
   if (!eos_.evolves_u()) params_.fail("ic.relax_time", "relaxation needs eos.type = \"ideal\"");
-  const std::size_t n = p_.size();
+  // (p_.size() read afresh each time: on several ranks a tree rebuild moves particles)
   const double gm1 = eos_.gamma - 1.0;
   auto hold_entropy = [&]() {
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = 0; i < p_.size(); ++i) {
       p_.u[i] = rx.K * std::pow(p_.rho[i], rx.Gamma - 1.0) / gm1;
       p_.pressure[i] = eos_.pressure(p_.rho[i], p_.u[i]);
       p_.cs[i] = eos_.sound_speed(p_.rho[i], p_.u[i]);
@@ -236,12 +236,12 @@ void Simulation::relax(const Relaxation& rx) {
                    static_cast<long long>(steps), dt, t > 0 ? wall * (rx.time - t) / t : 0.0);
     }
     const double damp = std::exp(-rx.damping * dt);
-    for (std::size_t i = 0; i < n; ++i) p_.vel[i] *= damp;
+    for (std::size_t i = 0; i < p_.size(); ++i) p_.vel[i] *= damp;
     hold_entropy();
     check_finite();
   }
   // Start the real run: velocities, energy factor, fresh clocks and forces.
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < p_.size(); ++i) {
     const Vec3& x = p_.pos[i];
     p_.vel[i] = rx.omega * Vec3(-x.y, x.x, 0.0) + (rx.velocity_scale / rx.radius) * x;
     p_.u[i] *= rx.energy_factor;
