@@ -20,28 +20,30 @@ class ExactSum {
   static constexpr int kOffset = 1152;    // bit 0 of digit 0 is 2^-kOffset (below every subnormal's bits)
 
   void add(double x) {
-    if (x == 0.0) return;
-    if (!std::isfinite(x)) {
-      nonfinite_ += x;  // inf / nan propagate as the plain sum would
+    std::uint64_t bits;
+    std::memcpy(&bits, &x, sizeof bits);
+    const int biased = static_cast<int>((bits >> 52) & 0x7ff);
+    std::uint64_t a = bits & ((std::uint64_t(1) << 52) - 1);  // the magnitude's integer significand
+    if (biased == 0x7ff) {  // inf / nan propagate as the plain sum would
+      nonfinite_ += x;
       return;
     }
-    int e;
-    const double f = std::frexp(x, &e);  // x = f 2^e, 0.5 <= |f| < 1
-    // x = m 2^(e - 53) with m an integer of at most 53 bits (exact), e - 53 >= -1127
-    const std::int64_t m = static_cast<std::int64_t>(std::ldexp(f, 53));
-    const int shift = e - 53 + kOffset;  // bit position of m's lowest bit, >= 25
-    const bool neg = m < 0;
-    std::uint64_t a = static_cast<std::uint64_t>(neg ? -m : m);
-    int d = shift / 32;
-    const int s = shift % 32;
+    if (biased == 0) {  // zero or subnormal: a 2^-1074
+      if (a == 0) return;
+    } else {
+      a |= std::uint64_t(1) << 52;  // a 2^(biased - 1075)
+    }
+    const int shift = (biased == 0 ? 1 : biased) - 1075 + kOffset;  // bit position of a's lowest bit (>= 77)
+    const int d = shift >> 5, s = shift & 31;
     // a << s spans at most 85 bits: three digits
-    const std::uint64_t lo = (a << s) & 0xffffffffULL;
-    const std::uint64_t mid = (s == 0 ? (a >> 32) : ((a >> (32 - s)) & 0xffffffffULL));
-    const std::uint64_t hi = (s == 0 ? 0 : (a >> (64 - s)));
-    const std::int64_t sign = neg ? -1 : 1;
-    digit_[d] += sign * static_cast<std::int64_t>(lo);
-    if (d + 1 < kDigits) digit_[d + 1] += sign * static_cast<std::int64_t>(mid);
-    if (d + 2 < kDigits) digit_[d + 2] += sign * static_cast<std::int64_t>(hi);
+    const std::int64_t lo = static_cast<std::int64_t>((a << s) & 0xffffffffULL);
+    const std::int64_t mid = static_cast<std::int64_t>(s == 0 ? (a >> 32) : ((a >> (32 - s)) & 0xffffffffULL));
+    const std::int64_t hi = static_cast<std::int64_t>(s == 0 ? 0 : (a >> (64 - s)));
+    if (bits >> 63) {
+      digit_[d] -= lo, digit_[d + 1] -= mid, digit_[d + 2] -= hi;
+    } else {
+      digit_[d] += lo, digit_[d + 1] += mid, digit_[d + 2] += hi;
+    }
     if (++pending_ >= (1 << 28)) normalize();
   }
   ExactSum& operator+=(double x) {

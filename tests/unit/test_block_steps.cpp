@@ -286,7 +286,8 @@ TEST(BlockSteps, RestartFromBetweenSynchronisationPointsIsBitwise) {
 
 TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
   // tests/reference/global_steps/commands.sh: energy.txt of four runs made before block
-  // steps existed (commit 5528142).  time.individual_steps = false must give the same bytes,
+  // steps existed (commit 5528142; its sums made exact since, the trajectories unchanged:
+  // commands.sh).  time.individual_steps = false must give the same bytes,
   // with that time's gravity defaults (geometric criterion, quadrupole nodes; since then
   // the relative criterion with octupoles) and time-step factors.
   TempDir tmp;
