@@ -78,6 +78,12 @@ $(MPIB)/%.o: %.cpp $(MPIB)/flags
 $(MPIB)/emden: $(MPI_LIB_OBJ) $(MPIB)/src/main.o
 	$(MPICXX) -fopenmp $(OPTFLAGS) $^ -o $@ $(MPI_PKG_LIBS)
 
+# The MPI unit tests (tests/mpi_unit: the distributed state against one process, in one
+# program under mpirun; run by tests/mpi/run_mpi.sh).
+MPI_TEST_SRC := $(shell find tests/mpi_unit -name '*.cpp' 2>/dev/null | sort)
+$(MPIB)/mpi_unit_tests: $(MPI_LIB_OBJ) $(MPI_TEST_SRC:%.cpp=$(MPIB)/%.o)
+	$(MPICXX) -fopenmp $(OPTFLAGS) $^ -o $@ $(MPI_PKG_LIBS) -lgtest -lpthread
+
 # bin/emden is relinked whenever MPI= changes (build/flavour records the last one).
 build/flavour: FORCE
 	@mkdir -p build
@@ -141,8 +147,9 @@ test: bin/emden $(REL)/unit_tests
 # The MPI tests (tests/mpi/run_mpi.sh) compare runs on 1, 2 and 4 ranks with the OpenMP
 # binary bit for bit; skipped, saying why, where mpicxx is missing (make deps installs it).
 ifeq ($(HAVE_MPICXX),1)
-mpi-test: $(MPIB)/emden bin/emden
+mpi-test: $(MPIB)/emden $(MPIB)/mpi_unit_tests bin/emden
 	PYTHON=$(PYTHON) OMP_WAIT_POLICY=PASSIVE EMDEN_MPI_BIN=$(CURDIR)/$(MPIB)/emden EMDEN_BIN=$(CURDIR)/bin/emden \
+	  EMDEN_MPI_UNIT=$(CURDIR)/$(MPIB)/mpi_unit_tests \
 	  bash tests/mpi/run_mpi.sh
 else
 mpi-test:

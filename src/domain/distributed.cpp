@@ -346,6 +346,7 @@ void Domain::refit_distributed(double support_ratio) {
 }
 
 void Domain::fetch_halo(const std::vector<int>& want, const std::vector<std::string>& names) {
+  if (!distributed_) return;  // (one process: everything is held)
   const int K = comm_.size(), me = comm_.rank();
   const std::vector<int>& leaves = tree_.leaves();
   const std::vector<TreeNode>& nodes = tree_.nodes();
@@ -406,6 +407,7 @@ void Domain::fetch_halo(const std::vector<int>& want, const std::vector<std::str
 }
 
 void Domain::update_halo(const std::vector<std::string>& names) {
+  if (!distributed_) return;  // (one process: everything is held)
   const int K = comm_.size(), me = comm_.rank();
   const std::vector<int>& leaves = tree_.leaves();
   const std::vector<TreeNode>& nodes = tree_.nodes();
@@ -431,6 +433,7 @@ void Domain::update_halo(const std::vector<std::string>& names) {
 }
 
 void Domain::reduce_halo_min(std::vector<int>& wake) {
+  if (!distributed_) return;  // (one process: everything is held)
   const int K = comm_.size(), me = comm_.rank();
   const std::vector<int>& leaves = tree_.leaves();
   const std::vector<TreeNode>& nodes = tree_.nodes();

@@ -26,6 +26,7 @@ namespace emden {
 class Domain {
  public:
   Domain() : comm_(Comm::world()) {}
+  explicit Domain(const Comm& comm) : comm_(comm) {}  // (tests: Comm() is one process)
 
   Particles& particles() { return p_; }
   const Particles& particles() const { return p_; }

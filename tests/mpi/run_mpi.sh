@@ -60,6 +60,16 @@ agree() {  # agree NAME PARAMS "SETTINGS" K...
   done
 }
 
+# The MPI unit tests (tests/mpi_unit): the distributed state against one process in the same
+# program -- migration (every ID once, one process's order), halo completeness (random and
+# clustered sets), one force evaluation bit for bit -- on 1, 2, 3 and 4 ranks.
+t_mpi_unit() {
+  local unit=${EMDEN_MPI_UNIT:-build/mpi/mpi_unit_tests}
+  for k in 1 2 3 4; do
+    OMP_NUM_THREADS=1 timeout 600 mpirun --oversubscribe -np "$k" "$unit" || return 1
+  done
+}
+
 t_sod() { agree sod params/sod.toml "--set ic.particles=3000 --set time.end=0.05 --set output.snapshot_interval=0.025" 1 2 4; }
 # Block steps with the limiter's wake-ups (the blast's shock runs into cold gas).
 t_sedov() { agree sedov params/sedov.toml "--set ic.particles=8000 --set time.end=0.01 --set output.snapshot_interval=0.005" 1 2 4; }
@@ -291,7 +301,7 @@ if ! command -v mpirun >/dev/null 2>&1; then
   echo "mpi-test: SKIPPED: mpirun not found (make deps installs openmpi-bin)"
   exit 0
 fi
-for t in ${MPI_TESTS:-sod sedov sedov_global evrard evrard_20_steps evrard_direct polytrope_relaxed turbulent_cloud \
+for t in ${MPI_TESTS:-mpi_unit sod sedov sedov_global evrard evrard_20_steps evrard_direct polytrope_relaxed turbulent_cloud \
   restart_across_ranks gravity_vs_direct ic_file_parallel_read disk_full write_fails_on_one_rank bad_input signal_stop signal_usr1_to_mpirun}; do
   check "$t" "t_$t"
 done
