@@ -4,11 +4,12 @@
 The Evrard collapse (params/evrard.toml, default block steps) for a fixed number of steps
 from t = 0: the OpenMP binary on 1 process x 2 threads against the MPI binary
 (build/mpi/emden) on 2 and 4 ranks x 1 thread (4 oversubscribed on a 2-core machine).
-Prints wall times, their ratio to the OpenMP run, the exchange phase and the bytes each
-rank received per step (summary.json's exchange_bytes_received, rank 0's count: with the
-replicated design every rank receives about the same), and the seconds of file output (the
-first and last snapshots and the final restart file: written by one process, or by all
-ranks together with parallel HDF5).  Figures only, judges nothing.
+Prints wall times, their ratio to the OpenMP run, the exchange phase, the bytes rank 0
+sent per step (summary.json: halo copies, tree data -- the all-gathered keys, leaf boxes and
+moments --, and migration; the other ranks send about as much), the seconds of file output
+(the first and last snapshots and the final restart file: written by one process, or by all
+ranks together with parallel HDF5) and the largest rank's peak RSS per particle of the run.
+Figures only, judges nothing.
 
 Environment: BENCH_MPI_N (default "1e5"; BENCH_1E6=1 adds 1e6 with BENCH_MPI_STEPS_1E6
 steps, default 20), BENCH_MPI_STEPS (default 60).
@@ -50,9 +51,9 @@ def main():
              for x in os.environ.get("BENCH_MPI_N", "1e5").split()]
     if os.environ.get("BENCH_1E6") == "1":
         sizes.append((1000000, int(os.environ.get("BENCH_MPI_STEPS_1E6", "20"))))
-    print("| N | steps | run | wall [s] | ratio to OpenMP | exchange phase [s] | received per rank per step [MB] "
-          "| file output [s] (writers) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| N | steps | run | wall [s] | ratio to OpenMP | exchange phase [s] | sent per rank per step [kB]: "
+          "halo / tree / migration | file output [s] (writers) | peak RSS per rank [B/particle] |")
+    print("|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for n, steps in sizes:
             base = None
@@ -61,10 +62,13 @@ def main():
                 wall = s["wall_s"]
                 base = base or wall
                 what = "1 process x 2 threads (OpenMP)" if ranks == 0 else "%d ranks x 1 thread" % ranks
-                mb = s.get("exchange_bytes_received", 0) / 1e6 / max(1, s["steps"])
-                print("| %d | %d | %s | %.2f | %.2f | %.2f | %s | %.2f (%d) |" % (
+                per = lambda k: s.get(k, 0) / 1e3 / max(1, s["steps"])
+                sent = "%.0f / %.0f / %.0f" % (per("halo_bytes_sent"), per("tree_bytes_sent"),
+                                               per("migration_bytes_sent"))
+                rss = s.get("peak_rss_bytes_per_rank", 0) / max(1, s["particles"])
+                print("| %d | %d | %s | %.2f | %.2f | %.2f | %s | %.2f (%d) | %.0f |" % (
                     s["particles"], s["steps"], what, wall, wall / base, s["phases"].get("exchange", 0.0),
-                    "%.2f" % mb if ranks else "", s["phases"].get("io", 0.0), s.get("file_writers", 1)),
+                    sent if ranks else "", s["phases"].get("io", 0.0), s.get("file_writers", 1), rss),
                     flush=True)
     return 0
 

@@ -38,15 +38,22 @@ std::size_t record_bytes(const Particles& p, const std::vector<char>& mask) {
 }
 
 // Appends particle i's selected fields to out (bytes, registry order).
-void pack(const Particles& p, const std::vector<char>& mask, std::size_t i, std::vector<unsigned char>& out) {
+void pack_to(const Particles& p, const std::vector<char>& mask, std::size_t i, unsigned char*& out);
+void pack(const Particles& p, const std::vector<char>& mask, std::size_t i, std::vector<unsigned char>& out,
+          std::size_t bytes) {
+  const std::size_t at = out.size();
+  out.resize(at + bytes);
+  unsigned char* o = out.data() + at;
+  pack_to(p, mask, i, o);
+}
+
+// Writes particle i's selected fields at out (advanced past them).
+void pack_to(const Particles& p, const std::vector<char>& mask, std::size_t i, unsigned char*& out) {
   std::size_t f = 0;
   p.for_each_field([&](const char*, const auto& a) {
     if (!mask[f++]) return;
-    using T = typename std::decay_t<decltype(a)>::value_type;
-    static_assert(std::is_trivially_copyable<T>::value, "particle fields are moved as bytes");
-    const std::size_t at = out.size();
-    out.resize(at + sizeof(T));
-    std::memcpy(out.data() + at, &a[i], sizeof(T));
+    std::memcpy(out, &a[i], sizeof(a[0]));
+    out += sizeof(a[0]);
   });
 }
 
@@ -223,31 +230,71 @@ void Domain::distribute_impl(double support_ratio, const std::vector<std::vector
   }
   std::vector<double>().swap(weight);
 
-  // ---- migration: every particle to the rank of its new place, with every field
+  // ---- migration: the particles whose new place lies in another rank's piece move there
+  // (every field of the registry, their cost and the extra arrays); the others are only
+  // reordered here
   std::vector<std::size_t> place(static_cast<std::size_t>(N));  // old global index -> new
   for (std::size_t k = 0; k < order.size(); ++k) place[order[k]] = k;
   std::vector<std::size_t>().swap(order);
+  const std::size_t mine = piece_[me + 1] - piece_[me];
   const std::vector<char> all_fields = field_mask(p_, {});
-  std::vector<std::vector<unsigned char>> send(K), recv;
+  const std::size_t rec = 8 + record_bytes(p_, all_fields) + 8 * (1 + extra.size());
+  std::vector<long long> from(mine, -1);  // new local index -> the old one here (-1: arrives)
+  std::vector<int> dest(n);
+  std::vector<std::size_t> nsend(K, 0);
   for (std::size_t i = 0; i < n; ++i) {
     const std::size_t k = place[static_cast<std::size_t>(old_first) + i];
-    const int dest = static_cast<int>(std::upper_bound(piece_.begin(), piece_.end(), k) - piece_.begin()) - 1;
-    std::vector<unsigned char>& out = send[dest];
-    append_bytes(out, static_cast<std::uint64_t>(k));
-    pack(p_, all_fields, i, out);
-    append_bytes(out, cost_[i]);
-    for (const std::vector<double>* e : extra) append_bytes(out, (*e)[i]);
+    dest[i] = static_cast<int>(std::upper_bound(piece_.begin(), piece_.end(), k) - piece_.begin()) - 1;
+    if (dest[i] == me) from[k - piece_[me]] = static_cast<long long>(i);
+    else ++nsend[dest[i]];
+  }
+  std::vector<std::vector<unsigned char>> send(K), recv;
+  std::vector<unsigned char*> at(K);
+  for (int r = 0; r < K; ++r) {
+    send[r].resize(nsend[r] * rec);
+    at[r] = send[r].data();
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (dest[i] == me) continue;
+    unsigned char*& out = at[dest[i]];
+    const std::uint64_t k = place[static_cast<std::size_t>(old_first) + i];
+    std::memcpy(out, &k, 8);
+    out += 8;
+    pack_to(p_, all_fields, i, out);
+    std::memcpy(out, &cost_[i], 8);
+    out += 8;
+    for (const std::vector<double>* e : extra) {
+      std::memcpy(out, &(*e)[i], 8);
+      out += 8;
+    }
   }
   std::vector<std::size_t>().swap(place);
+  std::vector<int>().swap(dest);
   comm_.alltoallv_bytes(send, recv, Comm::kMigration);
   send.clear();
-  const std::size_t mine = piece_[me + 1] - piece_[me];
   Particles q;
   q.resize(mine);
+  {  // the staying particles, field by field
+    std::vector<const void*> src;
+    p_.for_each_field([&](const char*, const auto& arr) { src.push_back(arr.data()); });
+    std::size_t f = 0;
+    q.for_each_field([&](const char*, auto& arr) {
+      using T = typename std::decay_t<decltype(arr)>::value_type;
+      const T* s = static_cast<const T*>(src[f++]);
+      T* d = arr.data();
+      for (std::size_t k = 0; k < mine; ++k)
+        if (from[k] >= 0) d[k] = s[from[k]];
+    });
+  }
   std::vector<double> cost(mine, 0.0);
   std::vector<std::vector<double>> ex(extra.size(), std::vector<double>(mine));
-  const std::size_t rec = 8 + record_bytes(p_, all_fields) + 8 * (1 + extra.size());
   std::size_t got = 0;
+  for (std::size_t k = 0; k < mine; ++k)
+    if (from[k] >= 0) {
+      cost[k] = cost_[from[k]];
+      for (std::size_t e = 0; e < extra.size(); ++e) ex[e][k] = (*extra[e])[from[k]];
+      ++got;
+    }
   for (int r = 0; r < K; ++r) {
     const unsigned char* in = recv[r].data();
     const std::size_t m = recv[r].size() / rec;
@@ -373,6 +420,7 @@ void Domain::fetch_halo(const std::vector<int>& want, const std::vector<std::str
   comm_.alltoallv_bytes(send, recv, Comm::kHalo);
   // ---- as owner: the particles of the leaves each rank asked for, in its order
   const std::vector<char> mask = field_mask(p_, names);
+  const std::size_t rb = record_bytes(p_, mask);
   const long long F = static_cast<long long>(piece_[me]);
   for (int r = 0; r < K; ++r) {
     send[r].clear();
@@ -382,7 +430,7 @@ void Domain::fetch_halo(const std::vector<int>& want, const std::vector<std::str
       const int li = read_bytes<std::int32_t>(in);
       const int node = leaves[li];
       const std::size_t first = static_cast<std::size_t>(gb[node] - F);
-      for (int j = 0; j < nodes[node].count; ++j) pack(p_, mask, first + j, send[r]);
+      for (int j = 0; j < nodes[node].count; ++j) pack(p_, mask, first + j, send[r], rb);
       exported_[r].push_back(li);
     }
   }
@@ -413,13 +461,14 @@ void Domain::update_halo(const std::vector<std::string>& names) {
   const std::vector<TreeNode>& nodes = tree_.nodes();
   const std::vector<int>& gb = tree_.global_begin();
   const std::vector<char> mask = field_mask(p_, names);
+  const std::size_t rb = record_bytes(p_, mask);
   const long long F = static_cast<long long>(piece_[me]);
   std::vector<std::vector<unsigned char>> send(K), recv;
   for (int r = 0; r < K; ++r)
     for (int li : exported_[r]) {
       const int node = leaves[li];
       const std::size_t first = static_cast<std::size_t>(gb[node] - F);
-      for (int j = 0; j < nodes[node].count; ++j) pack(p_, mask, first + j, send[r]);
+      for (int j = 0; j < nodes[node].count; ++j) pack(p_, mask, first + j, send[r], rb);
     }
   comm_.alltoallv_bytes(send, recv, Comm::kHalo);
   for (int q = 0; q < K; ++q) {

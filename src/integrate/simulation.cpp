@@ -1,5 +1,7 @@
 #include "integrate/simulation.hpp"
 
+#include <sys/resource.h>
+
 #include <omp.h>
 
 #include <algorithm>
@@ -596,6 +598,9 @@ void Simulation::write_energy_row() {
 
 void Simulation::write_summary(double wall_s) const {
   const Energies e = energies();  // (collective: before rank 0 alone writes)
+  struct rusage ru;
+  getrusage(RUSAGE_SELF, &ru);
+  peak_rss_max_ = domain_.comm().max(static_cast<std::int64_t>(ru.ru_maxrss) * 1024);  // (bytes, the largest rank's)
   // bytes sent by rank 0 (each rank sends about as much), by kind
   const Comm& c = domain_.comm();
   const double sent[4] = {c.sent_bytes(Comm::kHalo), c.sent_bytes(Comm::kTree), c.sent_bytes(Comm::kMigration),
@@ -626,6 +631,7 @@ void Simulation::write_summary_file(double wall_s, const Energies& e, const doub
         << "  \"ranks\": " << domain_.comm().size() << ",\n"
         << "  \"exchange_bytes_received\": " << num(domain_.bytes_received()) << ",\n"
         << "  \"file_writers\": " << domain_.comm().size() << ",\n"
+        << "  \"peak_rss_bytes_per_rank\": " << peak_rss_max_ << ",\n"
         << "  \"halo_bytes_sent\": " << num(sent[0]) << ",\n"
         << "  \"tree_bytes_sent\": " << num(sent[1]) << ",\n"
         << "  \"migration_bytes_sent\": " << num(sent[2]) << ",\n"

@@ -159,6 +159,7 @@ class Simulation {
   std::string run_id_;            // identity of this run (restart files, output folder lock)
   std::string restart_file_;      // the file continued from ("" for a fresh run)
   std::int64_t last_checkpoint_step_ = -1;
+  mutable std::int64_t peak_rss_max_ = 0;  // summary.json: the largest rank's peak RSS (bytes)
   std::unique_ptr<RunFolder> folder_;  // lock and ownership of out_dir_, held while running
   EnergyLog energy_log_;
   // recent (wall s, simulation time, dt) samples for an honest ETA
