@@ -99,7 +99,7 @@ void Domain::distribute_from_keys(double support_ratio, const Vec3& root_center,
 
 void Domain::keep_slice() {
   const int K = comm_.size(), r = comm_.rank();
-  if (K == 1 || distributed_) return;
+  if (K == 1 || distributed_ || sliced_total_) return;
   const std::size_t n = p_.size();
   const std::size_t a = n * static_cast<std::size_t>(r) / K, b = n * static_cast<std::size_t>(r + 1) / K;
   std::vector<std::size_t> order(b - a);
@@ -313,6 +313,7 @@ void Domain::distribute_impl(double support_ratio, const std::vector<std::vector
   for (std::size_t e = 0; e < extra.size(); ++e) extra[e]->swap(ex[e]);
   own_ = mine;
   n_global_ = static_cast<std::size_t>(N);
+  sliced_total_ = 0;
 
   // ---- this rank's leaves, each rank's first leaf, the tree's view of the particles here
   const std::vector<int>& leaves = tree_.leaves();

@@ -122,7 +122,10 @@ class Domain {
   Particles gather_all() const;
   bool distributed() const { return distributed_; }
   std::size_t own() const { return distributed_ ? own_ : p_.size(); }
-  std::size_t global_count() const { return distributed_ ? n_global_ : p_.size(); }
+  std::size_t global_count() const { return distributed_ ? n_global_ : (sliced_total_ ? sliced_total_ : p_.size()); }
+  // The particles are already this rank's slice (rows N r / K ...) of `total`, in order
+  // (a restart file read in slices): keep_slice() leaves them.
+  void adopt_slice(std::size_t total) { sliced_total_ = comm_.size() > 1 ? total : 0; }
   std::size_t global_first() const { return distributed_ ? piece_[comm_.rank()] : 0; }
   const std::vector<std::size_t>& pieces() const { return piece_; }
   // Bounding boxes and supports again (positions or h changed): own leaves here, the
@@ -162,7 +165,7 @@ class Domain {
   void distribute_impl(double support_ratio, const std::vector<std::vector<double>*>& extra, const Vec3* root_center,
                        double root_half);
   bool distributed_ = false;
-  std::size_t n_global_ = 0, own_ = 0;
+  std::size_t n_global_ = 0, own_ = 0, sliced_total_ = 0;
   std::vector<std::size_t> piece_;  // K + 1: the global index of each rank's first particle
   std::vector<int> leaf_piece_;     // K + 1: the first leaf of each rank's piece
   int leaf0_ = 0, leaf1_ = 0;       // this rank's leaves

@@ -133,9 +133,9 @@ void Simulation::check_neighbour_number() const {
   // support zeta h; with fewer particles than that h grows without bound.
   const double z = kernel_.support() * hydro_settings_.hfact;
   const double n_neigh = 4.0 * M_PI / 3.0 * z * z * z;
-  if (static_cast<double>(p_.size()) < n_neigh + 1.0) {
+  if (static_cast<double>(domain_.global_count()) < n_neigh + 1.0) {
     std::ostringstream msg;
-    msg << "the initial conditions hold " << p_.size() << " particles, fewer than the kernel's neighbour number "
+    msg << "the initial conditions hold " << domain_.global_count() << " particles, fewer than the kernel's neighbour number "
         << std::setprecision(3) << n_neigh << " + 1 (sph.kernel = " << kernel_.name() << ", sph.hfact = "
         << hydro_settings_.hfact << "): use more particles or a smaller sph.hfact";
     params_.fail(params_.get_string("ic.generator") == "file" ? "ic.file" : "ic.particles", msg.str());
@@ -398,10 +398,10 @@ SnapshotMeta Simulation::snapshot_meta() const {
 
 void Simulation::write_snapshot_file(const std::string& path) const {
   // Every rank: the MPI build's ranks write the file together (io/file_writers.hpp), each
-  // its rows of every particle (gathered: domain.hpp).
-  if (domain_.distributed()) {
-    const Particles all = domain_.gather_all();
-    write_snapshot(path, all, snapshot_meta(), file_writers(domain_.comm(), all.size()));
+  // its rows (a distributed domain: the rows of its own particles).
+  if (domain_.distributed()) {  // each rank its own rows
+    write_snapshot(path, p_, snapshot_meta(),
+                   local_file_writers(domain_.comm(), domain_.global_first(), domain_.own(), domain_.global_count()));
     return;
   }
   write_snapshot(path, p_, snapshot_meta(), file_writers(domain_.comm(), p_.size()));
@@ -443,9 +443,9 @@ void Simulation::write_checkpoint() {
     st.clocks["tree_half"] = tree.root_half();
   }
   const std::string path = numbered(out_dir_, "restart", checkpoint_index_);
-  if (domain_.distributed()) {
-    const Particles all = domain_.gather_all();
-    write_restart(path, all, snapshot_meta(), st, file_writers(domain_.comm(), all.size()));
+  if (domain_.distributed()) {  // each rank its own rows
+    write_restart(path, p_, snapshot_meta(), st,
+                  local_file_writers(domain_.comm(), domain_.global_first(), domain_.own(), domain_.global_count()));
   } else {
     write_restart(path, p_, snapshot_meta(), st, file_writers(domain_.comm(), p_.size()));
   }
@@ -487,7 +487,9 @@ void Simulation::check_restart_parameters(const std::string& file,
 void Simulation::restart(const std::string& file) {
   SnapshotMeta meta;
   RestartState st;
-  read_restart(file, p_, meta, st, domain_.comm());
+  std::size_t total = 0;  // (MPI: each rank reads and keeps its slice of the rows)
+  read_restart(file, p_, meta, st, domain_.comm(), /*keep_slices=*/domain_.comm().size() > 1, &total);
+  domain_.adopt_slice(total);
   const std::map<std::string, std::string> was(meta.parameters.begin(), meta.parameters.end());
   check_restart_parameters(file, was);
   domain_.set_box(meta.box);
@@ -531,13 +533,12 @@ void Simulation::restart(const std::string& file) {
     timeline_.active_since_build = counter("block_updates_since_build");
     const Vec3 root(clock("tree_cx"), clock("tree_cy"), clock("tree_cz"));
     if (counter("tree_built") && domain_.comm().size() > 1) {
-      domain_.keep_slice();
       domain_.distribute_from_keys(kernel_.support(), root, clock("tree_half"));
     } else if (counter("tree_built")) {
       domain_.tree().rebuild_from_keys(p_, domain_.box(), kernel_.support(), root, clock("tree_half"));
     }
   }
-  domain_.keep_slice();  // (MPI, a file read whole: each rank its share; no-op once distributed)
+  domain_.keep_slice();  // (no-op: the file was read in slices, or is distributed already)
   if (!(t_end_ > time_ + kTimeEps * t_scale)) {
     std::ostringstream msg;
     msg << "time.end = " << t_end_ << " is not after the time of the restart file " << file << " (t = "

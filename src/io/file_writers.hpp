@@ -19,6 +19,9 @@ namespace emden {
 struct FileWriters {
   Comm comm;  // the writing ranks (one process by default)
   std::size_t row_begin = 0, row_end = 0;  // this rank's rows (collective writers only)
+  // Distributed state (Domain::distributed): the particles given hold only this rank's rows
+  // [row_begin, row_end) of `total` (held_from = row_begin); otherwise every row (0, 0).
+  std::size_t held_from = 0, total = 0;
   bool collective() const { return comm.size() > 1; }
   bool root() const { return comm.root(); }  // writes the run folder's other files (XDMF), renames
 };
@@ -28,6 +31,17 @@ struct FileWriters {
 inline std::pair<std::size_t, std::size_t> rank_rows(std::size_t n, int r, int K) {
   const auto k = static_cast<unsigned long long>(K), q = static_cast<unsigned long long>(r);
   return {static_cast<std::size_t>(n * q / k), static_cast<std::size_t>(n * (q + 1) / k)};
+}
+
+// All ranks of comm writing the rows each holds: rows [first, first + own) of total.
+inline FileWriters local_file_writers(const Comm& comm, std::size_t first, std::size_t own, std::size_t total) {
+  FileWriters w;
+  w.comm = comm;
+  w.row_begin = first;
+  w.row_end = first + own;
+  w.held_from = first;
+  w.total = total;
+  return w;
 }
 
 // All ranks of comm writing rows of n particles, each its rank_rows.

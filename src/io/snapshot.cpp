@@ -217,8 +217,10 @@ std::pair<std::size_t, std::size_t> own_rows(std::size_t n, const h5::Writers& w
 }
 template <class T>
 const T* first_row(const std::vector<T>& a, const h5::Writers& w) {
-  return a.data() + own_rows(a.size(), w).first;
+  return a.data() + (own_rows(a.size(), w).first - w.held_from);
 }
+// The number of rows of the file's per-particle datasets.
+std::size_t total_rows(const Particles& p, const h5::Writers& w) { return w.total ? w.total : p.size(); }
 
 // Per-particle datasets of n rows; `rows` points at this writer's first row.
 void write_scalar_field(hid_t g, const char* name, const double* rows, std::size_t n, const FieldInfo& f,
@@ -316,7 +318,8 @@ OpenBoxShift open_box_shift(const Particles& p, const SnapshotMeta& meta) {
 
 // extras: the keys for other readers in Parameters (snapshots and IC files, not restarts).
 void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool extras, const h5::Writers& w) {
-  const std::size_t n = p.size();
+  const std::size_t n = total_rows(p, w);
+  const std::size_t held = w.held_from;  // p's first element is row `held`
   const RunUnits& u = meta.units;
   const OpenBoxShift shift = open_box_shift(p, meta);
   const double box_size =
@@ -407,7 +410,7 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool
     const auto [r0, r1] = own_rows(n, w);
     if (shift.active) {
       std::vector<Vec3> pos(r1 - r0);
-      for (std::size_t i = r0; i < r1; ++i) pos[i - r0] = p.pos[i] + shift.shift;
+      for (std::size_t i = r0; i < r1; ++i) pos[i - r0] = p.pos[i - held] + shift.shift;
       write_vec_field(g, "Coordinates", pos.data(), n, kCoordinates, u, w);
     } else {
       write_vec_field(g, "Coordinates", first_row(p.pos, w), n, kCoordinates, u, w);
@@ -421,7 +424,7 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool
     write_scalar_field(g, "InternalEnergy", first_row(p.u, w), n, kInternalEnergy, u, w);
     write_scalar_field(g, "Density", first_row(p.rho, w), n, kDensity, u, w);
     std::vector<double> hsml(r1 - r0);
-    for (std::size_t i = r0; i < r1; ++i) hsml[i - r0] = meta.kernel_support * p.h[i];
+    for (std::size_t i = r0; i < r1; ++i) hsml[i - r0] = meta.kernel_support * p.h[i - held];
     write_scalar_field(g, "SmoothingLength", hsml.data(), n, kSmoothingLength, u, w);
     write_scalar_field(g, "Pressure", first_row(p.pressure, w), n, kPressure, u, w);
     write_vec_field(g, "Acceleration", first_row(p.acc, w), n, kAcceleration, u, w);
@@ -730,6 +733,19 @@ std::string checksum_text(const std::vector<T>& v) {
                 static_cast<unsigned long long>(fnv1a64(v.data(), v.size() * sizeof(T))));
   return buf;
 }
+// checksum_text of the whole dataset when each rank holds its rows in rank order: the hash
+// passed from rank to rank (FNV-1a runs through the bytes in order), on every rank.
+template <class T>
+std::string chained_checksum_text(const std::vector<T>& v, const Comm& comm) {
+  std::uint64_t h = 1469598103934665603ull;
+  if (comm.rank() > 0) h = comm.recv_u64(comm.rank() - 1);
+  h = fnv1a64(v.data(), v.size() * sizeof(T), h);
+  if (comm.rank() + 1 < comm.size()) comm.send_u64(h, comm.rank() + 1);
+  h = comm.broadcast_u64(h, comm.size() - 1);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "fnv1a64:%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
 // The state attributes in one canonical text (hex floats: exact).
 std::string state_checksum_text(const RestartState& st) {
   std::string text;
@@ -753,8 +769,8 @@ void verify_checksum(hid_t g, const char* name, const std::vector<T>& v) {
 }
 
 void write_restart_group(hid_t file, const Particles& p, const RestartState& st, const h5::Writers& w) {
-  const std::size_t n = p.size();
-  p.for_each_field([&](const char* name, const auto& a) { require_size(a.size(), n, name); });
+  const std::size_t n = total_rows(p, w);
+  p.for_each_field([&](const char* name, const auto& a) { require_size(a.size(), p.size(), name); });
   for (const auto& [k, v] : st.clocks) {
     (void)v;
     if (k.empty() || reserved_restart_name(k) || st.counters.count(k))
@@ -780,7 +796,7 @@ void write_restart_group(hid_t file, const Particles& p, const RestartState& st,
     using T = typename std::decay_t<decltype(a)>::value_type;
     const std::vector<hsize_t> dims = std::is_same_v<T, Vec3> ? std::vector<hsize_t>{n, 3} : std::vector<hsize_t>{n};
     h5::Id d = h5::write_rows(g, name, RestartType<T>::file(), RestartType<T>::mem(), first_row(a, w), dims, w);
-    h5::write_attr_string(d, "Checksum", checksum_text(a));
+    h5::write_attr_string(d, "Checksum", w.total ? chained_checksum_text(a, w.comm) : checksum_text(a));
   });
 }
 
@@ -802,8 +818,8 @@ std::string attr_literal(hid_t g, const h5::AttrInfo& a, bool& ok) {
 // Bytes of the per-particle datasets of write_layout: Coordinates, Velocities, Masses,
 // ParticleIDs, InternalEnergy, Density, SmoothingLength, Pressure, Acceleration,
 // ViscosityAlpha (16 doubles), and Potential, GravityAcceleration (4) with gravity.
-double snapshot_data_bytes(const Particles& p, const SnapshotMeta& meta) {
-  return static_cast<double>(p.size()) * 8.0 * (meta.gravity ? 20 : 16);
+double snapshot_data_bytes(const Particles& p, const SnapshotMeta& meta, const h5::Writers& w) {
+  return static_cast<double>(total_rows(p, w)) * 8.0 * (meta.gravity ? 20 : 16);
 }
 
 }  // namespace
@@ -817,12 +833,12 @@ void write_snapshot(const std::string& path, const Particles& p, const SnapshotM
     throw std::runtime_error(path + ": cannot write snapshot: " + e.what());
   }
   write_atomically(path, "snapshot", [&](hid_t f) { write_layout(f, p, meta, /*extras=*/true, w); }, w,
-                   snapshot_data_bytes(p, meta));
+                   snapshot_data_bytes(p, meta, w));
   if (!meta.initial_conditions && is_run_snapshot_name(path)) {
     std::string err;
     if (w.root()) {
       try {
-        write_snapshot_xdmf(path, p.size(), meta.time, meta.gravity);
+        write_snapshot_xdmf(path, total_rows(p, w), meta.time, meta.gravity);
         write_xdmf_series(path);
       } catch (const std::exception& e) {
         err = e.what();
@@ -1118,15 +1134,16 @@ void write_restart(const std::string& path, const Particles& p, const SnapshotMe
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": cannot write restart file: " + e.what());
   }
-  double bytes = snapshot_data_bytes(p, meta);
-  p.for_each_field([&](const char*, const auto& a) { bytes += static_cast<double>(a.size() * sizeof(a[0])); });
+  double bytes = snapshot_data_bytes(p, meta, w);
+  p.for_each_field([&](const char*, const auto& a) { bytes += static_cast<double>(total_rows(p, w) * sizeof(a[0])); });
   write_atomically(path, "restart file", [&](hid_t f) {
     write_layout(f, p, meta, /*extras=*/false, w);
     write_restart_group(f, p, st, w);
   }, w, bytes);
 }
 
-void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st, const Comm& comm) {
+void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st, const Comm& comm,
+                  bool keep_slices, std::size_t* total) {
   // Read in parallel like IC files: each rank its slice of every field, then every rank
   // all of them; the checksums are verified on the whole arrays, on every rank.
   h5::Id file;
@@ -1194,11 +1211,21 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
           else read_col(g, "Restart", name, n, RestartType<T>::mem(), a, rows);
         });
       });
-      if (rows != kAllRows) q.for_each_field([&](const char*, auto& a) { gather_slices(a, n, comm); });
+      const bool sliced = keep_slices && rows != kAllRows;
+      if (rows != kAllRows && !sliced) q.for_each_field([&](const char*, auto& a) { gather_slices(a, n, comm); });
+      if (total) *total = sliced ? n : q.size();
       if (!h5::has_attr(g, "StateChecksum")) throw h5::Error("missing attribute Restart/StateChecksum");
       if (h5::read_attr_string(g, "StateChecksum") != state_checksum_text(s))
         throw h5::Error("checksum mismatch in the attributes of Restart (time, step, clocks): the file is corrupted");
-      q.for_each_field([&](const char* name, const auto& a) { verify_checksum(g, name, a); });
+      q.for_each_field([&](const char* name, const auto& a) {
+        if (!sliced) return verify_checksum(g, name, a);
+        // (each rank its slice: the whole dataset's hash passed along the ranks)
+        h5::Id d(h5::check_id(H5Dopen2(g, name, H5P_DEFAULT), std::string("cannot open Restart/") + name));
+        const std::string want = h5::has_attr(d, "Checksum") ? h5::read_attr_string(d, "Checksum") : "";
+        if (want.empty()) throw h5::Error(std::string("Restart/") + name + " has no Checksum attribute");
+        if (want != chained_checksum_text(a, comm))
+          throw h5::Error(std::string("checksum mismatch in Restart/") + name + ": the file is corrupted");
+      });
     }
     p = std::move(q);
     meta = std::move(m);

@@ -139,8 +139,10 @@ void write_restart(const std::string& path, const Particles& p, const SnapshotMe
 // state, and meta (time, kernel, box, units, gravity, and parameters recovered as TOML
 // literals from /Parameters, in the order written).  Throws InputError naming the file.
 // The ranks of comm read it in parallel (each a slice of every field, then all of them),
-// the same bits on every rank; a failure on any rank is thrown on all.
+// the same bits on every rank; a failure on any rank is thrown on all.  keep_slices: each
+// rank keeps only its slice, rows [N r / K, N (r + 1) / K) (the checksums verified along
+// the ranks), and *total receives N.
 void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st,
-                  const Comm& comm = Comm());
+                  const Comm& comm = Comm(), bool keep_slices = false, std::size_t* total = nullptr);
 
 }  // namespace emden

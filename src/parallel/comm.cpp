@@ -184,6 +184,18 @@ void Comm::broadcast(int& code) const {
 void Comm::barrier() const {
   if (size_ > 1) MPI_Barrier(MPI_COMM_WORLD);
 }
+void Comm::send_u64(std::uint64_t v, int dest) const {
+  check(MPI_Send(&v, 1, MPI_UINT64_T, dest, 77, MPI_COMM_WORLD), "MPI_Send");
+}
+std::uint64_t Comm::recv_u64(int src) const {
+  std::uint64_t v = 0;
+  check(MPI_Recv(&v, 1, MPI_UINT64_T, src, 77, MPI_COMM_WORLD, MPI_STATUS_IGNORE), "MPI_Recv");
+  return v;
+}
+std::uint64_t Comm::broadcast_u64(std::uint64_t v, int root) const {
+  if (size_ > 1) check(MPI_Bcast(&v, 1, MPI_UINT64_T, root, MPI_COMM_WORLD), "MPI_Bcast");
+  return v;
+}
 
 #else  // one process
 
@@ -213,6 +225,9 @@ void Comm::broadcast(std::string&, int) const {}
 std::string Comm::first_message(const std::string& mine) const { return mine; }
 void Comm::broadcast(int&) const {}
 void Comm::barrier() const {}
+void Comm::send_u64(std::uint64_t, int) const {}
+std::uint64_t Comm::recv_u64(int) const { return 0; }
+std::uint64_t Comm::broadcast_u64(std::uint64_t v, int) const { return v; }
 
 #endif
 

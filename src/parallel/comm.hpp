@@ -69,6 +69,10 @@ class Comm {
   void broadcast(std::string& s, int root = 0) const;
   void broadcast(int& code) const;
   void barrier() const;
+  // Point to point (a value passed along the ranks: the files' chained checksums).
+  void send_u64(std::uint64_t v, int dest) const;
+  std::uint64_t recv_u64(int src) const;
+  std::uint64_t broadcast_u64(std::uint64_t v, int root) const;
   // The message of the lowest rank whose `mine` is not empty, on every rank ("" if every
   // rank's is): for failures one rank may meet alone, so that all stop together.
   std::string first_message(const std::string& mine) const;
