@@ -52,7 +52,7 @@ def main():
     if os.environ.get("BENCH_1E6") == "1":
         sizes.append((1000000, int(os.environ.get("BENCH_MPI_STEPS_1E6", "20"))))
     print("| N | steps | run | wall [s] | ratio to OpenMP | exchange phase [s] | sent per rank per step [kB]: "
-          "halo / tree / migration | file output [s] (writers) | peak RSS per rank [B/particle] |")
+          "halo / tree / migration | file output [s] (writers) | RSS per rank [B/particle]: peak / at the end |")
     print("|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for n, steps in sizes:
@@ -65,8 +65,9 @@ def main():
                 per = lambda k: s.get(k, 0) / 1e3 / max(1, s["steps"])
                 sent = "%.0f / %.0f / %.0f" % (per("halo_bytes_sent"), per("tree_bytes_sent"),
                                                per("migration_bytes_sent"))
-                rss = s.get("peak_rss_bytes_per_rank", 0) / max(1, s["particles"])
-                print("| %d | %d | %s | %.2f | %.2f | %.2f | %s | %.2f (%d) | %.0f |" % (
+                rss = "%.0f / %.0f" % (s.get("peak_rss_bytes_per_rank", 0) / max(1, s["particles"]),
+                                       s.get("rss_bytes_at_end_per_rank", 0) / max(1, s["particles"]))
+                print("| %d | %d | %s | %.2f | %.2f | %.2f | %s | %.2f (%d) | %s |" % (
                     s["particles"], s["steps"], what, wall, wall / base, s["phases"].get("exchange", 0.0),
                     sent if ranks else "", s["phases"].get("io", 0.0), s.get("file_writers", 1), rss),
                     flush=True)

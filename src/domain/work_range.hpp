@@ -1,6 +1,6 @@
 // The particles one process computes in the divided loops (density, gravity, forces): a
 // contiguous range of the Morton-ordered arrays, cut where no work group straddles it
-// (Domain::divide_work).  The default range is every particle.
+// (Domain::distribute).  The default range is every particle.
 #pragma once
 
 #include <omp.h>
@@ -13,7 +13,7 @@ namespace emden {
 struct WorkRange {
   std::size_t begin = 0, end = std::numeric_limits<std::size_t>::max();
   // If set: each loop adds the wall seconds it spent on a particle here (its group's time
-  // shared by the group's computed particles), the measured cost divide_work balances.
+  // shared by the group's computed particles), the measured cost distribute balances.
   double* cost = nullptr;
   // If set: only the tree groups g (indices into Octree::groups()) with only_groups[g] != 0
   // (a loop's second pass over the groups its first could not complete on a distributed tree).

@@ -147,9 +147,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     return comm.max(v) != 0;
   };
   const unsigned char* active = act ? act->active : nullptr;
-  WorkRange range = d.range(active);
-  range.begin = 0;
-  range.end = own;
+  const WorkRange range = d.range(active);  // (this rank's own particles; the loops time their groups)
 
   // ---- density and h, in passes: a group whose walks meet a leaf this rank does not hold
   // is done again once the halo holds it (from the values it started with)
@@ -275,26 +273,13 @@ void Propagator::divided_forces(Domain& d, const ActiveSet* act, double dt_prev,
     distributed_forces(d, act ? &a : nullptr, ti_, dt_prev, stats);
     return;
   }
+  // One process (or ranks before their first rebuild: never, forces() rebuilds first).
   Particles& p = d.particles();
   const std::size_t n = p.size();
   const unsigned char* active = act ? act->active : nullptr;
-  const bool divided = d.comm().size() > 1;
-  d.divide_work(active);
-  const WorkRange range = d.range(active);  // (with several ranks it times the loops' groups)
   {
     PhaseTimer t(phases_, "density");
-    stats = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act, range);
-  }
-  if (divided) {
-    PhaseTimer t(phases_, "exchange");
-    reduce_density_stats(d.comm(), stats);
-    d.exchange(active, {{&p.h, &p.rho, &p.omega, &p.divv, &p.curlv, &p.ddivv_dt, &p.zeta, &p.u, &p.pressure, &p.cs},
-                        {},
-                        {p.nneigh.data()}});
-    d.tree().refit(p, kernel_.support());  // with every rank's new h (density() did not)
-  }
-  {
-    PhaseTimer t(phases_, "density");
+    stats = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act);
     check_density(stats);
     if (d.box().periodic) check_support_fits_box(d);
     hydro_.update_viscosity_switch(p, act ? 0.0 : dt_prev, act);
@@ -302,31 +287,16 @@ void Propagator::divided_forces(Domain& d, const ActiveSet* act, double dt_prev,
   {
     PhaseTimer t(phases_, "gravity");
     if (gravity_) {
-      if (direct_) gravity_->compute_direct(p, active, range);
-      else gravity_->compute(p, d.tree(), active, range);
+      if (direct_) gravity_->compute_direct(p, active);
+      else gravity_->compute(p, d.tree(), active);
     } else {
       for (std::size_t i = 0; i < n; ++i)
         if (!active || active[i]) p.acc_grav[i] = Vec3(), p.potential[i] = 0.0;
     }
   }
-  if (divided && gravity_) {
-    // Only the potential: a_grav enters the forces loop for its own particles alone, and
-    // is sent with the forces (with the grad-h term added there).
-    PhaseTimer t(phases_, "exchange");
-    d.exchange(active, {{&p.potential}, {}, {}});
-  }
   {
     PhaseTimer t(phases_, "forces");
-    hydro_.forces(p, d.tree(), act, range);
-  }
-  if (divided) {
-    PhaseTimer t(phases_, "exchange");
-    Domain::Fields f{{&p.dudt, &p.vsig_max, &d.cost()}, {&p.acc, &p.acc_grav}, {}};
-    const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
-    if (limiter) f.ints.push_back(act->neighbour_min_bin);
-    d.exchange(active, f);
-    // Wake-ups: every rank lowered the bins of the neighbours of its own particles.
-    if (limiter) d.comm().allreduce_min(act->wake_bin, n);
+    hydro_.forces(p, d.tree(), act);
   }
 }
 

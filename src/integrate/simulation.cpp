@@ -326,35 +326,7 @@ Energies Simulation::energies() const {
   return e;
 }
 
-void Simulation::check_ranks_agree() const {
-  // Every rank's copy of the particles must be bitwise the same after each step.  Copies
-  // that diverged (a bug, a hardware fault) would make the ranks wait for each other in
-  // different exchanges for ever: compare a hash of the state and stop all of them.
-  const Comm& comm = domain_.comm();
-  if (comm.size() == 1 || domain_.distributed()) return;  // (distributed: each rank its own particles)
-  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a over 64-bit words (a check, not a checksum)
-  auto mix = [&h](const void* data, std::size_t bytes) {
-    const unsigned char* b = static_cast<const unsigned char*>(data);
-    for (std::size_t k = 0; k + 8 <= bytes; k += 8) {
-      std::uint64_t w;
-      std::memcpy(&w, b + k, 8);
-      h = (h ^ w) * 1099511628211ULL;
-    }
-  };
-  mix(p_.pos.data(), p_.size() * sizeof(Vec3));
-  mix(p_.vel.data(), p_.size() * sizeof(Vec3));
-  mix(p_.u.data(), p_.size() * sizeof(double));
-  mix(p_.dt_allowed.data(), p_.size() * sizeof(double));
-  mix(p_.ti_end.data(), p_.size() * sizeof(std::int64_t));
-  mix(&time_, sizeof time_);
-  std::int64_t v[2] = {static_cast<std::int64_t>(h >> 1), -static_cast<std::int64_t>(h >> 1)};
-  comm.allreduce_max(v, 2);  // v[0] = max, -v[1] = min over the ranks
-  if (v[0] != -v[1])
-    throw RunFailure(at_step() + "the ranks' copies of the particles differ (an MPI exchange bug): stopping every rank");
-}
-
 void Simulation::check_finite() const {
-  check_ranks_agree();
   std::vector<std::size_t> bad, negative_u;
   const bool evolve_u = eos_.evolves_u();
   for (std::size_t i = 0; i < p_.size(); ++i) {
@@ -602,6 +574,14 @@ void Simulation::write_summary(double wall_s) const {
   struct rusage ru;
   getrusage(RUSAGE_SELF, &ru);
   peak_rss_max_ = domain_.comm().max(static_cast<std::int64_t>(ru.ru_maxrss) * 1024);  // (bytes, the largest rank's)
+  {  // the resident set now (the run's state, without the start's transients), the largest rank's
+    long pages = 0, resident = 0;
+    if (FILE* f = std::fopen("/proc/self/statm", "r")) {
+      if (std::fscanf(f, "%ld %ld", &pages, &resident) != 2) resident = 0;
+      std::fclose(f);
+    }
+    rss_end_max_ = domain_.comm().max(static_cast<std::int64_t>(resident) * sysconf(_SC_PAGESIZE));
+  }
   // bytes sent by rank 0 (each rank sends about as much), by kind
   const Comm& c = domain_.comm();
   const double sent[4] = {c.sent_bytes(Comm::kHalo), c.sent_bytes(Comm::kTree), c.sent_bytes(Comm::kMigration),
@@ -633,6 +613,7 @@ void Simulation::write_summary_file(double wall_s, const Energies& e, const doub
         << "  \"exchange_bytes_received\": " << num(domain_.bytes_received()) << ",\n"
         << "  \"file_writers\": " << domain_.comm().size() << ",\n"
         << "  \"peak_rss_bytes_per_rank\": " << peak_rss_max_ << ",\n"
+        << "  \"rss_bytes_at_end_per_rank\": " << rss_end_max_ << ",\n"
         << "  \"halo_bytes_sent\": " << num(sent[0]) << ",\n"
         << "  \"tree_bytes_sent\": " << num(sent[1]) << ",\n"
         << "  \"migration_bytes_sent\": " << num(sent[2]) << ",\n"

@@ -106,7 +106,6 @@ class Simulation {
   void write_summary_file(double wall_s, const Energies& e, const double sent[4]) const;  // rank 0's part
   void progress_line(bool final_line);
   void check_finite() const;
-  void check_ranks_agree() const;  // MPI: every rank's particles bitwise the same
   [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;
   std::string at_step() const;  // "at step N, time t: " for failure messages
   void record_density_stats(const DensityStats& ds, std::size_t solved);
@@ -160,6 +159,7 @@ class Simulation {
   std::string restart_file_;      // the file continued from ("" for a fresh run)
   std::int64_t last_checkpoint_step_ = -1;
   mutable std::int64_t peak_rss_max_ = 0;  // summary.json: the largest rank's peak RSS (bytes)
+  mutable std::int64_t rss_end_max_ = 0;   // and its resident set at the end
   std::unique_ptr<RunFolder> folder_;  // lock and ownership of out_dir_, held while running
   EnergyLog energy_log_;
   // recent (wall s, simulation time, dt) samples for an honest ETA

@@ -204,28 +204,36 @@ MUTATIONS = [
 ]
 
 
-# Bugs in the division of work between MPI ranks, caught by tests/mpi/run_mpi.sh (--mpi).
+# Bugs in the distributed state of MPI runs, caught by tests/mpi/run_mpi.sh (--mpi).
 MPI_MUTATIONS = [
-    ("mpi_zeta_not_exchanged", "src/integrate/propagator.cpp",
-     "&p.ddivv_dt, &p.zeta, &p.u,",
-     "&p.ddivv_dt, &p.u,",
-     "the density loop's zeta (grad-h gravity term) not sent to the other ranks"),
+    ("mpi_zeta_not_sent_to_halo", "src/integrate/propagator.cpp",
+     '"divv", "curlv", "zeta", "u",\n                                             "alpha"};',
+     '"divv", "curlv", "u",\n                                             "alpha"};',
+     "the density loop's zeta (grad-h gravity term) not sent to the halo copies"),
+    ("mpi_switch_alpha_not_sent", "src/integrate/propagator.cpp",
+     '"divv", "curlv", "zeta", "u",\n                                             "alpha"};',
+     '"divv", "curlv", "zeta", "u"};',
+     "the viscosity switch's new alpha not sent to the halo copies"),
     ("mpi_wake_not_reduced", "src/integrate/propagator.cpp",
-     "if (limiter) d.comm().allreduce_min(act->wake_bin, n);",
-     "if (false) d.comm().allreduce_min(act->wake_bin, n);",
-     "wake-ups found by one rank not applied by the others"),
-    ("mpi_potential_not_exchanged", "src/integrate/propagator.cpp",
-     "d.exchange(active, {{&p.potential}, {}, {}});",
-     "d.exchange(active, {{}, {}, {}});",
-     "gravitational potentials not sent to the other ranks"),
-    ("mpi_forces_acc_not_exchanged", "src/integrate/propagator.cpp",
-     "Domain::Fields f{{&p.dudt, &p.vsig_max, &d.cost()}, {&p.acc, &p.acc_grav}, {}};",
-     "Domain::Fields f{{&p.dudt, &p.vsig_max, &d.cost()}, {&p.acc_grav}, {}};",
-     "accelerations of the forces loop not sent to the other ranks"),
-    ("mpi_cut_inside_group", "src/domain/domain.cpp",
-     "cuts_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) : n;",
-     "cuts_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) + 1 : n;",
-     "pieces cut inside a work group (its particles computed by one rank, sent by another)"),
+     "if (limiter) d.reduce_halo_min(w.wake);",
+     "if (false) d.reduce_halo_min(w.wake);",
+     "wake-ups of halo particles not sent back to their owners"),
+    ("mpi_leaf_boxes_not_gathered", "src/domain/distributed.cpp",
+     "tree_.set_node_box(leaves[li], Vec3(d[0], d[1], d[2]), Vec3(d[3], d[4], d[5]), d[6]);",
+     "if (static_cast<int>(li) >= leaf0_ && static_cast<int>(li) < leaf1_) tree_.set_node_box(leaves[li], Vec3(d[0], d[1], d[2]), Vec3(d[3], d[4], d[5]), d[6]);",
+     "the other ranks' leaf boxes and supports not taken (stale from the last step)"),
+    ("mpi_moments_not_gathered", "src/integrate/propagator.cpp",
+     "comm.allgatherv(mine.data(), counts, buf.data());",
+     "(void)counts;",
+     "the other ranks' leaf moments not gathered"),
+    ("mpi_cut_inside_group", "src/domain/distributed.cpp",
+     "piece_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) : static_cast<std::size_t>(N);",
+     "piece_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) + 1 : static_cast<std::size_t>(N);",
+     "pieces cut inside a gravity group"),
+    ("mpi_migration_staying_misplaced", "src/domain/distributed.cpp",
+     "if (from[k] >= 0) d[k] = s[from[k]];",
+     "if (from[k] >= 0) d[k] = s[std::min<std::size_t>(k, mine - 1)];",
+     "particles that stay on their rank at a rebuild put in the wrong places"),
     # Parallel file I/O (caught by ic_file_parallel_read and restart_across_ranks).
     ("mpi_write_rows_at_zero", "src/io/hdf5_util.cpp",
      "auto [file_space, mem_space] = row_spaces(dims, w.row_begin, w.row_end - w.row_begin, name);",
@@ -235,10 +243,10 @@ MPI_MUTATIONS = [
      "for (std::size_t i = 0; i < count; ++i) p.id[i] = first + i + 1;",
      "for (std::size_t i = 0; i < count; ++i) p.id[i] = i + 1;",
      "IDs of an IC file without ParticleIDs numbered within each rank's slice"),
-    ("mpi_restart_slices_not_gathered", "src/io/snapshot.cpp",
-     "if (rows != kAllRows) q.for_each_field([&](const char*, auto& a) { gather_slices(a, n, comm); });",
-     "if (false) q.for_each_field([&](const char*, auto& a) { gather_slices(a, n, comm); });",
-     "a restart file read in slices that are not gathered"),
+    ("mpi_restart_checksum_not_chained", "src/io/snapshot.cpp",
+     "if (comm.rank() > 0) h = comm.recv_u64(comm.rank() - 1);",
+     "if (comm.rank() > 0) (void)comm.recv_u64(comm.rank() - 1);",
+     "a restart dataset's checksum from each rank's rows alone (not passed along the ranks)"),
 ]
 
 def run(cmd, cwd, log, timeout):
@@ -286,8 +294,8 @@ def main():
     test = "make test" if a.full else (
         env_prefix + "EMDEN_BIN=%s/bin/emden ./build/release/unit_tests --gtest_fail_fast --gtest_brief=1" % scratch)
     if a.mpi:
-        build = "make -j%d bin/emden build/mpi/emden" % a.jobs
-        test = env_prefix + ("MPI_TESTS='sedov evrard_20_steps ic_file_parallel_read restart_across_ranks' "
+        build = "make -j%d bin/emden build/mpi/emden build/mpi/mpi_unit_tests" % a.jobs
+        test = env_prefix + ("MPI_TESTS='mpi_unit sedov evrard_20_steps ic_file_parallel_read restart_across_ranks' "
                              "bash tests/mpi/run_mpi.sh")
     log_dir = os.path.join(scratch, "mutation_logs")
     os.makedirs(log_dir, exist_ok=True)
