@@ -326,6 +326,11 @@ void Domain::distribute_impl(double support_ratio, const std::vector<std::vector
                              [&](int l) { return static_cast<std::size_t>(nodes[l].begin) < first; }) -
         leaves.begin());
   }
+  // (every piece starts at a leaf: no leaf, so no walk or moment, is split between ranks)
+  for (int r = 0; r < K; ++r)
+    if (leaf_piece_[r] < static_cast<int>(leaves.size()) &&
+        static_cast<std::size_t>(nodes[leaves[leaf_piece_[r]]].begin) != piece_[r] && piece_[r] < piece_[r + 1])
+      throw std::logic_error("Domain::distribute: a piece does not start at a leaf");
   leaf0_ = leaf_piece_[me];
   leaf1_ = leaf_piece_[me + 1];
   halo_from_.assign(K, {});
