@@ -8,6 +8,7 @@
 // (the boxes and supports); halos send the named fields of each leaf another rank's walks
 // reach, once when fetched and once per update.
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -95,6 +96,28 @@ void Domain::distribute(double support_ratio, const std::vector<std::vector<doub
 
 void Domain::distribute_from_keys(double support_ratio, const Vec3& root_center, double root_half) {
   distribute_impl(support_ratio, {}, &root_center, root_half);
+}
+
+bool Domain::rebalance_if_needed(double support_ratio) {
+  if (!distributed_) return false;
+  // the work measured since the last balance: the largest rank's against the mean
+  double w[2] = {work_since_balance_, -work_since_balance_};
+  comm_.allreduce_max(w, 1);
+  double sum = work_since_balance_;
+  {
+    std::vector<double> all(comm_.size());
+    comm_.allgatherv(&sum, std::vector<long long>(comm_.size(), 1), all.data());
+    sum = 0.0;
+    for (double x : all) sum += x;
+  }
+  ++steps_since_balance_;
+  const double mean = sum / comm_.size();
+  const bool due = steps_since_balance_ >= kBalanceSteps && mean > 0 && w[0] > (1.0 + kImbalance) * mean;
+  if (!due) return false;
+  // the same tree (its keys and root cell: the results do not change), new pieces
+  distribute_impl(support_ratio, {}, &tree_.root_center(), tree_.root_half());
+  ++rebalances_;
+  return true;
 }
 
 void Domain::keep_slice() {
@@ -203,8 +226,11 @@ void Domain::distribute_impl(double support_ratio, const std::vector<std::vector
   comm_.allreduce_min(&measured, 1);
   std::vector<double> weight;
   if (measured) {
+    // a particle's expected work per unit time: its cost once per step of 2^bin ticks
+    std::vector<double> rate(n);
+    for (std::size_t i = 0; i < n; ++i) rate[i] = cost_[i] * std::ldexp(1.0, -p_.time_bin[i]);
     std::vector<double> all(static_cast<std::size_t>(N));
-    comm_.allgatherv(cost_.data(), counts, all.data());
+    comm_.allgatherv(rate.data(), counts, all.data());
     comm_.count_sent(Comm::kTree, 8.0 * static_cast<double>(n) * (K - 1));
     weight.resize(all.size());
     for (std::size_t k = 0; k < order.size(); ++k) weight[k] = all[order[k]];
@@ -314,6 +340,8 @@ void Domain::distribute_impl(double support_ratio, const std::vector<std::vector
   own_ = mine;
   n_global_ = static_cast<std::size_t>(N);
   sliced_total_ = 0;
+  work_since_balance_ = 0.0;
+  steps_since_balance_ = 0;
 
   // ---- this rank's leaves, each rank's first leaf, the tree's view of the particles here
   const std::vector<int>& leaves = tree_.leaves();

@@ -80,7 +80,8 @@ class Domain {
   // every rank and the same as one process's.
   //
   // Sorts every rank's particles along the global Morton curve, cuts the curve into K
-  // pieces of equal measured cost (cost(), equal weights before anything was measured) at
+  // pieces of equal measured work per unit time (cost() / 2^time_bin: a particle's cost
+  // once per step; equal weights before anything was measured) at
   // gravity-group starts, moves each particle (every field of the registry, and `extra`
   // per-particle arrays) to its piece's rank, and builds the tree.  The particles must be
   // in the previous global order on entry (any contiguous slices, in rank order: ties of
@@ -116,6 +117,16 @@ class Domain {
   void reduce_halo_min(std::vector<int>& wake);
   // Back to the own particles only.
   void drop_halo();
+  // Load balance between rebuilds: add_work() adds this rank's measured compute seconds of
+  // a step; when the largest rank's work since the pieces were cut exceeds the mean by more
+  // than kImbalance (after at least kBalanceSteps steps), the pieces are cut again by
+  // cost over the same tree (distribute_from_keys: the results do not change) and the
+  // particles migrate.  Collective; returns whether it re-balanced.
+  static constexpr double kImbalance = 0.10;
+  static constexpr int kBalanceSteps = 4;
+  void add_work(double seconds) { work_since_balance_ += seconds; }
+  bool rebalance_if_needed(double support_ratio);
+  std::int64_t rebalances() const { return rebalances_; }
   // The particles held here (own and halo), as indices into p, in the global order.
   std::vector<int> local_in_global_order() const;
   std::size_t halo_size() const { return p_.size() - own(); }
@@ -139,6 +150,9 @@ class Domain {
                        double root_half);
   bool distributed_ = false;
   std::size_t n_global_ = 0, own_ = 0, sliced_total_ = 0;
+  double work_since_balance_ = 0.0;
+  int steps_since_balance_ = 0;
+  std::int64_t rebalances_ = 0;
   std::vector<std::size_t> piece_;  // K + 1: the global index of each rank's first particle
   std::vector<int> leaf_piece_;     // K + 1: the first leaf of each rank's piece
   int leaf0_ = 0, leaf1_ = 0;       // this rank's leaves

@@ -259,6 +259,10 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
   }
   {
     PhaseTimer t(phases_, "exchange");
+    double work = 0.0;  // this rank's measured compute of the step (Domain::add_work)
+    for (std::size_t i = 0; i < own; ++i)
+      if (!act || act->active[i]) work += d.cost()[i];
+    d.add_work(work);
     const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
     if (limiter) d.reduce_halo_min(w.wake);
     d.drop_halo();
@@ -477,7 +481,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
       d.sync(kernel_.support());
       tl.active_since_build = 0;
       rep.rebuilt = true;
-    } else {
+    } else if (!d.rebalance_if_needed(kernel_.support())) {  // (distributed: the pieces re-cut if unequal)
       d.refit_distributed(kernel_.support());
     }
   }

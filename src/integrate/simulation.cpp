@@ -614,6 +614,7 @@ void Simulation::write_summary_file(double wall_s, const Energies& e, const doub
         << "  \"file_writers\": " << domain_.comm().size() << ",\n"
         << "  \"peak_rss_bytes_per_rank\": " << peak_rss_max_ << ",\n"
         << "  \"rss_bytes_at_end_per_rank\": " << rss_end_max_ << ",\n"
+        << "  \"rebalances\": " << domain_.rebalances() << ",\n"
         << "  \"halo_bytes_sent\": " << num(sent[0]) << ",\n"
         << "  \"tree_bytes_sent\": " << num(sent[1]) << ",\n"
         << "  \"migration_bytes_sent\": " << num(sent[2]) << ",\n"
