@@ -249,6 +249,53 @@ TEST_P(Distributed, ForcesOfKRanksAreOneProcessesBitForBit) {
   expect_same_bits(d.gather_all(), ref.particles());
 }
 
+TEST_P(Distributed, RebalancingKeepsTheTreeAndTheResults) {
+  // Unequal work between rebuilds re-cuts the pieces over the same tree: the particles move
+  // between ranks, every node stays one process's, and the next force evaluation too.
+  const Comm world = Comm::world();
+  Physics ph;
+  const Hydro hydro(ph.kernel, ph.eos, ph.hs);
+  Gravity g1(ph.kernel, ph.gs), gk(ph.kernel, ph.gs);
+  PhaseSeconds t1, tk;
+  const Propagator one(ph.kernel, ph.eos, hydro, &g1, false, t1);
+  const Propagator many(ph.kernel, ph.eos, hydro, &gk, false, tk);
+  Particles all = make_set(3000, GetParam(), 21);
+  Domain ref{Comm()};
+  ref.particles() = all;
+  DensityStats s1, sk;
+  one.forces(ref, 0.0, s1);
+  Domain d;
+  d.particles() = slice(all, world);
+  many.forces(d, 0.0, sk);
+  const std::vector<std::size_t> before = d.pieces();
+  // measured costs that make rank 0's particles 5x dearer, and unequal work
+  d.cost().resize(d.own(), 0.0);
+  for (std::size_t i = 0; i < d.own(); ++i) d.cost()[i] = world.rank() == 0 ? 5.0 : 1.0;
+  bool moved = false;
+  for (int s = 0; s < Domain::kBalanceSteps; ++s) {
+    d.add_work(world.rank() == 0 ? 5.0 : 1.0);
+    moved = d.rebalance_if_needed(2.0) || moved;
+  }
+  EXPECT_EQ(moved, world.size() > 1);
+  if (world.size() > 1) {
+    EXPECT_EQ(d.rebalances(), 1);
+    EXPECT_NE(d.pieces(), before);
+    EXPECT_LT(d.pieces()[1], before[1]);  // rank 0's piece shrank
+  }
+  const auto& a = d.tree().nodes();
+  const auto& b = ref.tree().nodes();
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(std::memcmp(&a[k].bmin, &b[k].bmin, sizeof(Vec3)), 0) << k;
+    ASSERT_EQ(a[k].hsupport, b[k].hsupport) << k;
+  }
+  expect_same_bits(d.gather_all(), ref.particles());
+  // the next evaluation (no rebuild: the tree kept) on both
+  one.forces(ref, 0.01, s1);
+  many.forces(d, 0.01, sk);
+  expect_same_bits(d.gather_all(), ref.particles());
+}
+
 INSTANTIATE_TEST_SUITE_P(Sets, Distributed, ::testing::Values(false, true),
                          [](const auto& info) { return info.param ? "clustered" : "uniform"; });
 
