@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "io/snapshot.hpp"
+#include "parallel/comm.hpp"
 #include "sph/kernel.hpp"
 
 namespace emden {
@@ -136,36 +137,62 @@ void guess_missing_h(Particles& p, const Box& box, double hfact) {
 // internal energy, duplicate IDs, or a start time that is not finite or not before
 // time.end.  Rows count from 0 in the file's order.
 void check_file_particles(const std::string& path, const InitialConditions& ic, const Params& params) {
+  // (MPI, a file read in slices: every rank checks its rows; the first bad row of the file,
+  // the lowest rank's, is reported on every rank)
+  const Comm comm = ic.total ? Comm::world() : Comm();
   const Particles& p = ic.particles;
   const std::size_t n = p.pos.size();
-  auto fail = [&](const std::string& dataset, std::size_t row, const std::string& what) {
+  auto text = [&](const std::string& dataset, std::size_t row, std::uint64_t id, const std::string& what) {
     std::ostringstream msg;
-    msg << path << ": PartType0/" << dataset << " row " << row << " (ParticleID " << p.id[row] << ") " << what;
-    params.fail("ic.file", msg.str());
+    msg << path << ": PartType0/" << dataset << " row " << row << " (ParticleID " << id << ") " << what;
+    return msg.str();
   };
   auto finite3 = [](const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
   const bool ideal = params.get_string("eos.type") == "ideal";
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!finite3(p.pos[i])) fail("Coordinates", i, "is not finite");
-    if (!finite3(p.vel[i])) fail("Velocities", i, "is not finite");
-    if (!std::isfinite(p.mass[i])) fail("Masses", i, "is not finite");
-    if (!(p.mass[i] > 0)) fail("Masses", i, "is not positive");
-    if (!std::isfinite(p.u[i])) fail("InternalEnergy", i, "is not finite");
+  std::string bad;
+  for (std::size_t i = 0; i < n && bad.empty(); ++i) {
+    auto fail = [&](const char* dataset, const std::string& what) {
+      if (bad.empty()) bad = text(dataset, ic.first + i, p.id[i], what);
+    };
+    if (!finite3(p.pos[i])) fail("Coordinates", "is not finite");
+    if (!finite3(p.vel[i])) fail("Velocities", "is not finite");
+    if (!std::isfinite(p.mass[i])) fail("Masses", "is not finite");
+    if (!(p.mass[i] > 0)) fail("Masses", "is not positive");
+    if (!std::isfinite(p.u[i])) fail("InternalEnergy", "is not finite");
     if (p.u[i] < 0 || (ideal && p.u[i] == 0))
-      fail("InternalEnergy", i, std::string("is ") + (p.u[i] < 0 ? "negative" : "zero (an ideal gas needs u > 0)"));
-    if (!std::isfinite(p.h[i])) fail("SmoothingLength", i, "is not finite");
-    if (!std::isfinite(p.alpha[i])) fail("ViscosityAlpha", i, "is not finite");
+      fail("InternalEnergy", std::string("is ") + (p.u[i] < 0 ? "negative" : "zero (an ideal gas needs u > 0)"));
+    if (!std::isfinite(p.h[i])) fail("SmoothingLength", "is not finite");
+    if (!std::isfinite(p.alpha[i])) fail("ViscosityAlpha", "is not finite");
   }
-  // Duplicate IDs (a file whose IDs are all nonzero keeps them).
-  if (std::none_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id == 0; })) {
-    std::vector<std::size_t> order(n);
-    for (std::size_t i = 0; i < n; ++i) order[i] = i;
+  bad = comm.first_message(bad);
+  if (!bad.empty()) params.fail("ic.file", bad);
+  // Duplicate IDs (a file whose IDs are all nonzero keeps them): over every row of the file.
+  int any_zero = std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id == 0; }) ? 1 : 0;
+  {
+    std::int64_t z = any_zero;
+    any_zero = comm.max(z) != 0;
+  }
+  if (!any_zero) {
+    std::vector<std::uint64_t> ids = p.id;
+    if (comm.size() > 1) {  // (8 bytes per particle, once)
+      std::vector<long long> counts(comm.size());
+      const long long mine = static_cast<long long>(n);
+      comm.allgatherv_bytes(&mine, std::vector<long long>(comm.size(), 1), sizeof(long long), counts.data());
+      std::size_t total = 0;
+      for (long long c : counts) total += static_cast<std::size_t>(c);
+      ids.assign(total, 0);
+      comm.allgatherv_bytes(p.id.data(), counts, sizeof(std::uint64_t), ids.data());
+    }
+    const std::size_t m = ids.size();
+    std::vector<std::size_t> order(m);
+    for (std::size_t i = 0; i < m; ++i) order[i] = i;
     std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-      return p.id[a] != p.id[b] ? p.id[a] < p.id[b] : a < b;
+      return ids[a] != ids[b] ? ids[a] < ids[b] : a < b;
     });
-    for (std::size_t k = 1; k < n; ++k)
-      if (p.id[order[k]] == p.id[order[k - 1]])
-        fail("ParticleIDs", order[k], "repeats the ID of row " + std::to_string(order[k - 1]));
+    for (std::size_t k = 1; k < m; ++k)
+      if (ids[order[k]] == ids[order[k - 1]])
+        params.fail("ic.file", text("ParticleIDs", order[k], ids[order[k]],
+                                    "repeats the ID of row " + std::to_string(order[k - 1])));
   }
   const double t_end = params.get_double("time.end");
   if (!std::isfinite(ic.time)) params.fail("ic.file", path + ": Header/Time is not finite");
@@ -222,8 +249,18 @@ InitialConditions make_initial_conditions(const Params& params) {
     const std::string& path = params.get_string("ic.file");
     if (path.empty()) params.fail("ic.file", "ic.generator = \"file\" needs a file name");
     // into code units; read in parallel by the ranks of an MPI run
-    ic = read_initial_conditions(path, run_units_from_params(params), Comm::world());
+    // (MPI: each rank keeps its slice of the rows; Simulation::start adopts it.  A file
+    // without smoothing lengths is read whole: the first guess of h needs every particle.)
+    ic = read_initial_conditions(path, run_units_from_params(params), Comm::world(), /*keep_slices=*/true);
     ic.particles.resize(ic.particles.pos.size());
+    if (ic.total) {
+      std::int64_t missing_h = std::any_of(ic.particles.h.begin(), ic.particles.h.end(),
+                                           [](double h) { return !(h > 0.0) || !std::isfinite(h); }) ? 1 : 0;
+      if (Comm::world().max(missing_h) != 0) {
+        ic = read_initial_conditions(path, run_units_from_params(params), Comm::world(), /*keep_slices=*/false);
+        ic.particles.resize(ic.particles.pos.size());
+      }
+    }
     check_file_particles(path, ic, params);
   } else if (gen == "sod") {
     ic = make_sod(params);
@@ -243,21 +280,27 @@ InitialConditions make_initial_conditions(const Params& params) {
 
   Particles& p = ic.particles;
   const std::size_t n = p.pos.size();
-  if (n == 0) params.fail("ic.generator", "the initial conditions hold no particles");
+  // (MPI, a file read in slices: decisions over every rank's particles)
+  const Comm comm = ic.total ? Comm::world() : Comm();
+  if ((ic.total ? ic.total : n) == 0) params.fail("ic.generator", "the initial conditions hold no particles");
   p.resize(n);  // every array the same length (keeps what the generator set)
 
   // Artificial viscosity: a generator or file that left alpha unset starts at
   // viscosity.alpha.
-  const bool alpha_unset = std::all_of(p.alpha.begin(), p.alpha.end(), [](double a) { return a == 0.0; });
-  if (alpha_unset) std::fill(p.alpha.begin(), p.alpha.end(), params.get_double("viscosity.alpha"));
+  std::int64_t alpha_set = std::all_of(p.alpha.begin(), p.alpha.end(), [](double a) { return a == 0.0; }) ? 0 : 1;
+  if (comm.max(alpha_set) == 0) std::fill(p.alpha.begin(), p.alpha.end(), params.get_double("viscosity.alpha"));
 
   // IDs: 1..N unless every particle already has a nonzero one.
-  if (std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id == 0; }))
-    for (std::size_t i = 0; i < n; ++i) p.id[i] = i + 1;
+  std::int64_t zero_id = std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id == 0; }) ? 1 : 0;
+  if (comm.max(zero_id) != 0)
+    for (std::size_t i = 0; i < n; ++i) p.id[i] = ic.first + i + 1;
 
-  for (std::size_t i = 0; i < n; ++i)
+  std::string bad_mass;
+  for (std::size_t i = 0; i < n && bad_mass.empty(); ++i)
     if (!(p.mass[i] > 0.0) || !std::isfinite(p.mass[i]))
-      params.fail("ic.generator", "particle " + std::to_string(i) + " has a mass that is not positive");
+      bad_mass = "particle " + std::to_string(ic.first + i) + " has a mass that is not positive";
+  bad_mass = comm.first_message(bad_mass);
+  if (!bad_mass.empty()) params.fail("ic.generator", bad_mass);
 
   guess_missing_h(p, ic.box, hfact_from_params(params));
   if (ic.box.periodic)

@@ -23,6 +23,9 @@ struct InitialConditions {
   Box box;              // periodic box or open boundaries
   double time = 0.0;    // start time (a file may carry its own)
   Relaxation relax;     // optional relaxation stage before t = 0
+  // MPI (an IC file read in slices): the particles are rows [first, first + size) of total,
+  // this rank's share in rank order; total = 0: every particle.
+  std::size_t total = 0, first = 0;
 };
 
 // Dispatches on ic.generator: "file" reads ic.file, otherwise the named generator.

@@ -98,11 +98,12 @@ Simulation::Simulation(const Params& params)
 
 void Simulation::start(InitialConditions ic) {
   p_ = std::move(ic.particles);
+  if (ic.total) domain_.adopt_slice(ic.total);  // (MPI: an IC file read in slices)
   domain_.set_box(ic.box);
   time_ = ic.time;
   if (gravity_ && domain_.box().periodic)
     params_.fail("gravity.enabled", "self-gravity with periodic boundaries is not supported yet");
-  if (p_.size() == 0) params_.fail("ic.generator", "the initial conditions hold no particles");
+  if (domain_.global_count() == 0) params_.fail("ic.generator", "the initial conditions hold no particles");
   check_neighbour_number();
   // The generators start every particle at viscosity.alpha; without a switch it stays there.
   if (hydro_settings_.viscosity_switch == ViscositySwitch::None)

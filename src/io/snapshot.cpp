@@ -924,7 +924,8 @@ void refuse_cosmological(hid_t file) {
 
 bool same_unit(double a, double b) { return std::fabs(a - b) <= 1e-12 * std::max(std::fabs(a), std::fabs(b)); }
 
-InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units, const Comm& comm);
+InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units, const Comm& comm,
+                               bool keep_slices = false);
 
 }  // namespace
 
@@ -934,8 +935,9 @@ InitialConditions read_initial_conditions(const std::string& path, const RunUnit
   return read_ic_impl(path, &run_units, Comm());
 }
 
-InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units, const Comm& comm) {
-  return read_ic_impl(path, &run_units, comm);
+InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units, const Comm& comm,
+                                          bool keep_slices) {
+  return read_ic_impl(path, &run_units, comm, keep_slices);
 }
 
 namespace {
@@ -1117,11 +1119,18 @@ void read_on_every_rank(const Comm& comm, F&& read) {
 // IC files are read in parallel: each rank its contiguous slice, then every rank gets all
 // of them (every rank holds every particle; the domain sorts them by key).  A failure on
 // any rank (a read error of one slice) stops every rank with that rank's message.
-InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units, const Comm& comm) {
+InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_units, const Comm& comm,
+                               bool keep_slices) {
   InitialConditions ic;
   std::size_t n = 0;
   read_on_every_rank<InputError>(comm, [&] { ic = read_ic_slice(path, run_units, comm, n); });
-  if (comm.size() > 1) gather_ic_slices(ic.particles, n, comm);
+  if (comm.size() > 1 && keep_slices) {  // each rank keeps its slice (Domain::adopt_slice)
+    ic.total = n;
+    ic.first = rank_rows(n, comm.rank(), comm.size()).first;
+    ic.particles.resize(ic.particles.pos.size());
+  } else if (comm.size() > 1) {
+    gather_ic_slices(ic.particles, n, comm);
+  }
   return ic;
 }
 

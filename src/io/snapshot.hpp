@@ -119,7 +119,8 @@ InitialConditions read_initial_conditions(const std::string& path, const RunUnit
 // rows, then every rank receives every slice (every rank holds every particle), so the
 // result is bitwise what one process reads.  A failure on any rank is thrown on all, with
 // the message of the lowest failing rank.
-InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units, const Comm& comm);
+InitialConditions read_initial_conditions(const std::string& path, const RunUnits& run_units, const Comm& comm,
+                                          bool keep_slices = false);
 
 // Everything besides the particles needed to continue a run bitwise identically.
 struct RestartState {
