@@ -31,16 +31,25 @@ void throw_if_negative_u(const Particles& p, const Comm& comm) {
 
 void Propagator::check_support_fits_box(const Domain& d) const {
   // The minimum-image convention counts each neighbour once only while the kernel
-  // support is below half the box side.
+  // support is below half the box side.  (MPI: the largest h over every rank's own
+  // particles, the first in particle order among equals: the same report on any K.)
   const Particles& p = d.particles();
   const Vec3 L = d.box().size();
   const double half = 0.5 * std::min({L.x, L.y, L.z});
+  const std::size_t n = d.own();
   std::size_t worst = 0;
-  for (std::size_t i = 1; i < p.size(); ++i)
+  for (std::size_t i = 1; i < n; ++i)
     if (p.h[i] > p.h[worst]) worst = i;
-  if (p.size() && kernel_.support() * p.h[worst] >= half) {
+  double mine[2] = {n ? p.h[worst] : -1.0, n ? static_cast<double>(p.id[worst]) : 0.0};
+  const Comm& comm = d.comm();
+  std::vector<double> all(2 * comm.size());
+  comm.allgatherv(mine, std::vector<long long>(comm.size(), 2), all.data());
+  double h = -1.0, id = 0.0;
+  for (int r = 0; r < comm.size(); ++r)
+    if (all[2 * r] > h) h = all[2 * r], id = all[2 * r + 1];
+  if (h >= 0 && kernel_.support() * h >= half) {
     std::ostringstream msg;
-    msg << "particle " << p.id[worst] << " has kernel support " << kernel_.support() * p.h[worst]
+    msg << "particle " << static_cast<std::uint64_t>(id) << " has kernel support " << kernel_.support() * h
         << " >= half the periodic box side " << half << ": use a wider box or more particles";
     throw RunFailure(msg.str());
   }
@@ -178,8 +187,17 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
       stats.solved += more.solved;
       stats.neighbours += more.neighbours;
       stats.unconverged += more.unconverged;
-      // (the first IDs in particle order: this rank's from both passes)
-      stats.unconverged_ids.insert(stats.unconverged_ids.end(), more.unconverged_ids.begin(), more.unconverged_ids.end());
+      // (the first IDs in particle order: this rank's from both passes, merged by index)
+      std::vector<std::pair<int, std::uint64_t>> u;
+      for (std::size_t k = 0; k < stats.unconverged_ids.size(); ++k)
+        u.emplace_back(stats.unconverged_index[k], stats.unconverged_ids[k]);
+      for (std::size_t k = 0; k < more.unconverged_ids.size(); ++k)
+        u.emplace_back(more.unconverged_index[k], more.unconverged_ids[k]);
+      std::sort(u.begin(), u.end());
+      stats.unconverged_ids.clear();
+      stats.unconverged_index.clear();
+      for (std::size_t k = 0; k < std::min<std::size_t>(5, u.size()); ++k)
+        stats.unconverged_index.push_back(u[k].first), stats.unconverged_ids.push_back(u[k].second);
       stats.absent_nodes.swap(more.absent_nodes);
       stats.incomplete_groups.swap(more.incomplete_groups);
     }

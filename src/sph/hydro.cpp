@@ -643,7 +643,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   st.unconverged = total_unconv;
   std::sort(unconverged.begin(), unconverged.end());
   for (std::size_t k = 0; k < std::min<std::size_t>(5, unconverged.size()); ++k)
-    st.unconverged_ids.push_back(p.id[unconverged[k]]);
+    st.unconverged_ids.push_back(p.id[unconverged[k]]), st.unconverged_index.push_back(unconverged[k]);
   std::sort(absent_nodes.begin(), absent_nodes.end());
   absent_nodes.erase(std::unique(absent_nodes.begin(), absent_nodes.end()), absent_nodes.end());
   std::sort(incomplete_groups.begin(), incomplete_groups.end());

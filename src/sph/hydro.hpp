@@ -57,6 +57,7 @@ struct DensityStats {
   // particle order.  Hydro does not throw: the caller decides (Simulation: RunFailure).
   std::int64_t unconverged = 0;
   std::vector<std::uint64_t> unconverged_ids;
+  std::vector<int> unconverged_index;  // their indices in p (passes on a distributed tree merge by them)
   // A distributed tree (Domain::distributed): the absent nodes (leaves) the walks met and the
   // groups (indices into Octree::groups()) that must be solved again once they are fetched.
   std::vector<int> absent_nodes, incomplete_groups;
