@@ -80,6 +80,16 @@ t_sedov_global() {
 t_evrard() { agree evrard params/evrard.toml "--set ic.particles=20000 --set time.end=0.5 --set output.snapshot_interval=0.25" 2 4; }
 # 20 steps and the restart file written at the end: every particle field compared.
 t_evrard_20_steps() { agree evrard20 params/evrard.toml "--set ic.particles=20000 --set time.max_steps=20" 2 4; }
+# Hybrid MPI + OpenMP: 2 ranks x 2 threads (oversubscribed here) against the OpenMP binary.
+t_hybrid_threads() {
+  local name=hybrid s="--set ic.particles=8000 --set time.end=0.3 --set output.snapshot_interval=0.15"
+  # shellcheck disable=SC2086
+  serial run params/evrard.toml $Q $s --set output.dir="$OUT/$name/serial" || return 1
+  # shellcheck disable=SC2086
+  OMP_NUM_THREADS=2 timeout 600 mpirun --oversubscribe -np 2 "$MPI_BIN" run params/evrard.toml $Q $s \
+    --set output.dir="$OUT/$name/np2x2" || return 1
+  same "$OUT/$name/serial" "$OUT/$name/np2x2"
+}
 t_evrard_direct() {
   agree evrard_direct params/evrard.toml "--set ic.particles=2000 --set time.end=0.2 --set gravity.solver=\"direct\"" 2 3
 }
@@ -301,7 +311,7 @@ if ! command -v mpirun >/dev/null 2>&1; then
   echo "mpi-test: SKIPPED: mpirun not found (make deps installs openmpi-bin)"
   exit 0
 fi
-for t in ${MPI_TESTS:-mpi_unit sod sedov sedov_global evrard evrard_20_steps evrard_direct polytrope_relaxed turbulent_cloud \
+for t in ${MPI_TESTS:-mpi_unit sod sedov sedov_global evrard evrard_20_steps hybrid_threads evrard_direct polytrope_relaxed turbulent_cloud \
   restart_across_ranks gravity_vs_direct ic_file_parallel_read disk_full write_fails_on_one_rank bad_input signal_stop signal_usr1_to_mpirun}; do
   check "$t" "t_$t"
 done
