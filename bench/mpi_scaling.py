@@ -11,8 +11,8 @@ moments --, and migration; the other ranks send about as much), the seconds of f
 ranks together with parallel HDF5) and the largest rank's peak RSS per particle of the run.
 Figures only, judges nothing.
 
-Environment: BENCH_MPI_N (default "1e5"; BENCH_1E6=1 adds 1e6 with BENCH_MPI_STEPS_1E6
-steps, default 20), BENCH_MPI_STEPS (default 60).
+Environment: BENCH_MPI_N (default "1e5"), BENCH_MPI_STEPS (default 60); N = 1e6 with
+BENCH_MPI_STEPS_1E6 steps (default 20) follows unless BENCH_1E6=0.
 """
 import json
 import os
@@ -49,7 +49,7 @@ def main():
         return 0
     sizes = [(int(float(x)), int(os.environ.get("BENCH_MPI_STEPS", "60")))
              for x in os.environ.get("BENCH_MPI_N", "1e5").split()]
-    if os.environ.get("BENCH_1E6") == "1":
+    if os.environ.get("BENCH_1E6", "1") == "1":  # (the issue's second size: on unless BENCH_1E6=0)
         sizes.append((1000000, int(os.environ.get("BENCH_MPI_STEPS_1E6", "20"))))
     print("| N | steps | run | wall [s] | ratio to OpenMP | exchange phase [s] | sent per rank per step [kB]: "
           "halo / tree / migration | file output [s] (writers) | RSS per rank [B/particle]: peak / at the end |")

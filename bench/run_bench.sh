@@ -42,5 +42,5 @@ echo "== whole run scaling: Evrard collapse, µs per particle update vs N and th
 echo "   (BENCH_1E6=1 adds N = 10^6; BENCH_STEPS, BENCH_SCALING_N, BENCH_THREADS)"
 ${PYTHON:-/usr/bin/python3} bench/scaling.py
 echo
-echo "== MPI: 1 x 2 threads against 2 and 4 ranks x 1 thread, Evrard, fixed steps (BENCH_MPI_N, BENCH_1E6=1)"
+echo "== MPI: 1 x 2 threads against 2 and 4 ranks x 1 thread, Evrard, fixed steps, N = 1e5 and 1e6 (BENCH_MPI_N, BENCH_1E6=0)"
 ${PYTHON:-/usr/bin/python3} bench/mpi_scaling.py
