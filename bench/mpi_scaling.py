@@ -5,8 +5,8 @@ The Evrard collapse (params/evrard.toml, default block steps) for a fixed number
 from t = 0: the OpenMP binary on 1 process x 2 threads against the MPI binary
 (build/mpi/emden) on 2 and 4 ranks x 1 thread (4 oversubscribed on a 2-core machine).
 Prints wall times, their ratio to the OpenMP run, the exchange phase, the bytes rank 0
-sent per step (summary.json: halo copies, tree data -- the all-gathered keys, leaf boxes and
-moments --, and migration; the other ranks send about as much), the seconds of file output
+sent per step (summary.json: halo copies, tree data -- the all-gathered keys and leaf boxes --,
+gravity -- the leaves' moments --, and migration; the other ranks send about as much), the seconds of file output
 (the first and last snapshots and the final restart file: written by one process, or by all
 ranks together with parallel HDF5) and the largest rank's peak RSS per particle of the run.
 Figures only, judges nothing.
@@ -52,7 +52,7 @@ def main():
     if os.environ.get("BENCH_1E6", "1") == "1":  # (the issue's second size: on unless BENCH_1E6=0)
         sizes.append((1000000, int(os.environ.get("BENCH_MPI_STEPS_1E6", "20"))))
     print("| N | steps | run | wall [s] | ratio to OpenMP | exchange phase [s] | sent per rank per step [kB]: "
-          "halo / tree / migration | file output [s] (writers) | RSS per rank [B/particle]: peak / at the end |")
+          "halo / tree / gravity / migration | file output [s] (writers) | RSS per rank [B/particle]: peak / at the end |")
     print("|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for n, steps in sizes:
@@ -63,8 +63,8 @@ def main():
                 base = base or wall
                 what = "1 process x 2 threads (OpenMP)" if ranks == 0 else "%d ranks x 1 thread" % ranks
                 per = lambda k: s.get(k, 0) / 1e3 / max(1, s["steps"])
-                sent = "%.0f / %.0f / %.0f" % (per("halo_bytes_sent"), per("tree_bytes_sent"),
-                                               per("migration_bytes_sent"))
+                sent = "%.0f / %.0f / %.0f / %.0f" % (per("halo_bytes_sent"), per("tree_bytes_sent"),
+                                                     per("gravity_bytes_sent"), per("migration_bytes_sent"))
                 rss = "%.0f / %.0f" % (s.get("peak_rss_bytes_per_rank", 0) / max(1, s["particles"]),
                                        s.get("rss_bytes_at_end_per_rank", 0) / max(1, s["particles"]))
                 print("| %d | %d | %s | %.2f | %.2f | %.2f | %s | %.2f (%d) | %s |" % (

@@ -236,7 +236,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
                                         std::vector<double> mine(buf.begin() + static_cast<std::size_t>(lp[comm.rank()]) * per,
                                                                  buf.begin() + static_cast<std::size_t>(lp[comm.rank() + 1]) * per);
                                         comm.allgatherv(mine.data(), counts, buf.data());
-                                        comm.count_sent(Comm::kTree, 8.0 * static_cast<double>(mine.size()) * (K - 1));
+                                        comm.count_sent(Comm::kGravity, 8.0 * static_cast<double>(mine.size()) * (K - 1));
                                       });
         absent = gravity_->absent_nodes(p, tree, active, range);
       }

@@ -585,12 +585,12 @@ void Simulation::write_summary(double wall_s) const {
   }
   // bytes sent by rank 0 (each rank sends about as much), by kind
   const Comm& c = domain_.comm();
-  const double sent[4] = {c.sent_bytes(Comm::kHalo), c.sent_bytes(Comm::kTree), c.sent_bytes(Comm::kMigration),
-                          c.sent_bytes(Comm::kResults)};
+  const double sent[5] = {c.sent_bytes(Comm::kHalo), c.sent_bytes(Comm::kTree), c.sent_bytes(Comm::kMigration),
+                          c.sent_bytes(Comm::kResults), c.sent_bytes(Comm::kGravity)};
   on_root(domain_.comm(), [&] { write_summary_file(wall_s, e, sent); });
 }
 
-void Simulation::write_summary_file(double wall_s, const Energies& e, const double sent[4]) const {
+void Simulation::write_summary_file(double wall_s, const Energies& e, const double sent[5]) const {
   const fs::path path = fs::path(out_dir_) / "summary.json";
   const fs::path tmp = path.string() + ".tmp";
   // JSON has no NaN or infinity: such values are written as null.
@@ -618,6 +618,7 @@ void Simulation::write_summary_file(double wall_s, const Energies& e, const doub
         << "  \"rebalances\": " << domain_.rebalances() << ",\n"
         << "  \"halo_bytes_sent\": " << num(sent[0]) << ",\n"
         << "  \"tree_bytes_sent\": " << num(sent[1]) << ",\n"
+        << "  \"gravity_bytes_sent\": " << num(sent[4]) << ",\n"
         << "  \"migration_bytes_sent\": " << num(sent[2]) << ",\n"
         << "  \"gathered_bytes_sent\": " << num(sent[3]) << ",\n"
         << "  \"h_iterations_per_particle\": "

@@ -103,7 +103,7 @@ class Simulation {
   void write_checkpoint();
   void write_energy_row();
   void write_summary(double wall_s) const;
-  void write_summary_file(double wall_s, const Energies& e, const double sent[4]) const;  // rank 0's part
+  void write_summary_file(double wall_s, const Energies& e, const double sent[5]) const;  // rank 0's part
   void progress_line(bool final_line);
   void check_finite() const;
   [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;

@@ -49,10 +49,11 @@ class Comm {
   void allreduce_min(std::int64_t* data, std::size_t n) const;
   // Personalised exchange: send[r] goes to rank r; returns what each rank sent here (recv[r]
   // from rank r), bytes moved bit for bit.  Counted in sent_bytes(kind).
-  enum Traffic { kHalo = 0, kTree = 1, kMigration = 2, kResults = 3, kTrafficKinds = 4 };
+  enum Traffic { kHalo = 0, kTree = 1, kMigration = 2, kResults = 3, kGravity = 4, kTrafficKinds = 5 };
   void alltoallv_bytes(const std::vector<std::vector<unsigned char>>& send,
                        std::vector<std::vector<unsigned char>>& recv, Traffic kind) const;
-  // Bytes this rank sent since the start, by kind (halos, tree data, migration, results).
+  // Bytes this rank sent since the start, by kind (halos, tree data: keys and leaf boxes,
+  // migration, gathered results, gravity: the leaves' moments).
   double sent_bytes(Traffic kind) const { return sent_[kind]; }
   void count_sent(Traffic kind, double bytes) const { sent_[kind] += bytes; }
   void allreduce_sum(std::int64_t* data, std::size_t n) const;
@@ -80,7 +81,7 @@ class Comm {
  private:
   int rank_ = 0, size_ = 1;
   mutable double bytes_received_ = 0;
-  mutable double sent_[kTrafficKinds] = {0, 0, 0, 0};
+  mutable double sent_[kTrafficKinds] = {0, 0, 0, 0, 0};
 };
 
 // Runs `io` on rank 0 only (file writes), then gives every rank its outcome: an exception
