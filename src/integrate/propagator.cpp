@@ -156,6 +156,13 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     return comm.max(v) != 0;
   };
   const unsigned char* active = act ? act->active : nullptr;
+  // The leaves of `nodes` fetched into the halo (collective), the step arrays extended.
+  auto fetch = [&](const std::vector<int>& nodes) {
+    PhaseTimer tx(phases_, "exchange");
+    d.fetch_halo(nodes, halo_fields());
+    extend();
+    active = act ? act->active : nullptr;
+  };
   const WorkRange range = d.range(active);  // (this rank's own particles; the loops time their groups)
 
   // ---- density and h, in passes: a group whose walks meet a leaf this rank does not hold
@@ -167,12 +174,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     stats = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act, range);
     for (int pass = 1; any(!stats.incomplete_groups.empty()); ++pass) {
       if (pass > 8) throw std::logic_error("density: the halo is still incomplete after 8 passes");
-      {
-        PhaseTimer tx(phases_, "exchange");
-        d.fetch_halo(stats.absent_nodes, halo_fields());
-        extend();
-        active = act ? act->active : nullptr;
-      }
+      fetch(stats.absent_nodes);
       const std::vector<unsigned char> mask = group_mask(d.tree(), stats.incomplete_groups);
       for (int g : stats.incomplete_groups) {
         const TreeNode& nd = d.tree().nodes()[d.tree().groups()[g]];
@@ -240,12 +242,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
                                       });
         absent = gravity_->absent_nodes(p, tree, active, range);
       }
-      {
-        PhaseTimer tx(phases_, "exchange");
-        d.fetch_halo(absent, halo_fields());
-        extend();
-        active = act ? act->active : nullptr;
-      }
+      fetch(absent);
       if (direct_) {
         const std::vector<int> sources = d.local_in_global_order();
         gravity_->compute_direct(p, active, range, &sources);
@@ -263,12 +260,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     HaloNeeds needs = hydro_.forces(p, d.tree(), act, range);
     for (int pass = 1; any(!needs.incomplete_groups.empty()); ++pass) {
       if (pass > 8) throw std::logic_error("forces: the halo is still incomplete after 8 passes");
-      {
-        PhaseTimer tx(phases_, "exchange");
-        d.fetch_halo(needs.absent_nodes, halo_fields());
-        extend();
-        active = act ? act->active : nullptr;
-      }
+      fetch(needs.absent_nodes);
       const std::vector<unsigned char> mask = group_mask(d.tree(), needs.incomplete_groups);
       WorkRange again = range;
       again.only_groups = mask.data();

@@ -98,6 +98,27 @@ struct Physics {
   }
 };
 
+// One process's propagator and the K ranks' (each its own gravity: its buffers), and the
+// same particles on a one-process domain (ref) and spread over the ranks (d).
+struct OneAndMany {
+  Physics ph;
+  Hydro hydro{ph.kernel, ph.eos, ph.hs};
+  Gravity g1{ph.kernel, ph.gs}, gk{ph.kernel, ph.gs};
+  PhaseSeconds t1, tk;
+  Propagator one{ph.kernel, ph.eos, hydro, &g1, false, t1};
+  Propagator many{ph.kernel, ph.eos, hydro, &gk, false, tk};
+  Domain ref{Comm()}, d;
+  DensityStats s1, sk;
+  OneAndMany(const Particles& all, const Comm& world) {
+    ref.particles() = all;
+    d.particles() = slice(all, world);
+  }
+  void forces(double dt_prev) {  // on both
+    one.forces(ref, dt_prev, s1);
+    many.forces(d, dt_prev, sk);
+  }
+};
+
 }  // namespace
 
 class Distributed : public ::testing::TestWithParam<bool> {};
@@ -220,53 +241,28 @@ TEST_P(Distributed, HaloHoldsEveryNeighbourOfOneProcess) {
 TEST_P(Distributed, ForcesOfKRanksAreOneProcessesBitForBit) {
   // One force evaluation (sync, density and h, switch, tree gravity, forces) on K ranks and
   // on one process: every field of every particle bit for bit.
-  const Comm world = Comm::world();
-  Physics ph;
-  const Hydro hydro(ph.kernel, ph.eos, ph.hs);
-  Gravity g1(ph.kernel, ph.gs), gk(ph.kernel, ph.gs);
-  PhaseSeconds t1, tk;
-  const Propagator one(ph.kernel, ph.eos, hydro, &g1, false, t1);
-  const Propagator many(ph.kernel, ph.eos, hydro, &gk, false, tk);
-  Particles all = make_set(4000, GetParam(), 13);
-  Domain ref{Comm()};
-  ref.particles() = all;
-  DensityStats s1, sk;
-  one.forces(ref, 0.0, s1);
-  Domain d;
-  d.particles() = slice(all, world);
-  many.forces(d, 0.0, sk);
-  EXPECT_EQ(s1.iterations, sk.iterations);
-  EXPECT_EQ(s1.neighbours, sk.neighbours);
-  EXPECT_EQ(d.halo_size(), 0u);  // (dropped after the forces)
-  expect_same_bits(d.gather_all(), ref.particles());
+  OneAndMany x(make_set(4000, GetParam(), 13), Comm::world());
+  x.forces(0.0);
+  EXPECT_EQ(x.s1.iterations, x.sk.iterations);
+  EXPECT_EQ(x.s1.neighbours, x.sk.neighbours);
+  EXPECT_EQ(x.d.halo_size(), 0u);  // (dropped after the forces)
+  expect_same_bits(x.d.gather_all(), x.ref.particles());
   // and a second evaluation on the moved particles (the tree rebuilt, particles migrated)
-  for (Domain* x : {&ref, &d}) {
-    Particles& q = x->particles();
+  for (Domain* dom : {&x.ref, &x.d}) {
+    Particles& q = dom->particles();
     for (std::size_t i = 0; i < q.size(); ++i) q.pos[i] += 0.01 * q.vel[i];
   }
-  one.forces(ref, 0.01, s1);
-  many.forces(d, 0.01, sk);
-  expect_same_bits(d.gather_all(), ref.particles());
+  x.forces(0.01);
+  expect_same_bits(x.d.gather_all(), x.ref.particles());
 }
 
 TEST_P(Distributed, RebalancingKeepsTheTreeAndTheResults) {
   // Unequal work between rebuilds re-cuts the pieces over the same tree: the particles move
   // between ranks, every node stays one process's, and the next force evaluation too.
   const Comm world = Comm::world();
-  Physics ph;
-  const Hydro hydro(ph.kernel, ph.eos, ph.hs);
-  Gravity g1(ph.kernel, ph.gs), gk(ph.kernel, ph.gs);
-  PhaseSeconds t1, tk;
-  const Propagator one(ph.kernel, ph.eos, hydro, &g1, false, t1);
-  const Propagator many(ph.kernel, ph.eos, hydro, &gk, false, tk);
-  Particles all = make_set(3000, GetParam(), 21);
-  Domain ref{Comm()};
-  ref.particles() = all;
-  DensityStats s1, sk;
-  one.forces(ref, 0.0, s1);
-  Domain d;
-  d.particles() = slice(all, world);
-  many.forces(d, 0.0, sk);
+  OneAndMany x(make_set(3000, GetParam(), 21), world);
+  x.forces(0.0);
+  Domain& d = x.d;
   const std::vector<std::size_t> before = d.pieces();
   // measured costs that make rank 0's particles 5x dearer, and unequal work
   d.cost().resize(d.own(), 0.0);
@@ -283,17 +279,16 @@ TEST_P(Distributed, RebalancingKeepsTheTreeAndTheResults) {
     EXPECT_LT(d.pieces()[1], before[1]);  // rank 0's piece shrank
   }
   const auto& a = d.tree().nodes();
-  const auto& b = ref.tree().nodes();
+  const auto& b = x.ref.tree().nodes();
   ASSERT_EQ(a.size(), b.size());
   for (std::size_t k = 0; k < a.size(); ++k) {
     ASSERT_EQ(std::memcmp(&a[k].bmin, &b[k].bmin, sizeof(Vec3)), 0) << k;
     ASSERT_EQ(a[k].hsupport, b[k].hsupport) << k;
   }
-  expect_same_bits(d.gather_all(), ref.particles());
-  // the next evaluation (no rebuild: the tree kept) on both
-  one.forces(ref, 0.01, s1);
-  many.forces(d, 0.01, sk);
-  expect_same_bits(d.gather_all(), ref.particles());
+  expect_same_bits(d.gather_all(), x.ref.particles());
+  // and the next evaluation (a rebuild) on both
+  x.forces(0.01);
+  expect_same_bits(d.gather_all(), x.ref.particles());
 }
 
 INSTANTIATE_TEST_SUITE_P(Sets, Distributed, ::testing::Values(false, true),
