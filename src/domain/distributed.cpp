@@ -101,18 +101,13 @@ void Domain::distribute_from_keys(double support_ratio, const Vec3& root_center,
 bool Domain::rebalance_if_needed(double support_ratio) {
   if (!distributed_) return false;
   // the work measured since the last balance: the largest rank's against the mean
-  double w[2] = {work_since_balance_, -work_since_balance_};
-  comm_.allreduce_max(w, 1);
-  double sum = work_since_balance_;
-  {
-    std::vector<double> all(comm_.size());
-    comm_.allgatherv(&sum, std::vector<long long>(comm_.size(), 1), all.data());
-    sum = 0.0;
-    for (double x : all) sum += x;
-  }
+  std::vector<double> all(comm_.size());
+  comm_.allgatherv(&work_since_balance_, std::vector<long long>(comm_.size(), 1), all.data());
+  double sum = 0.0, most = 0.0;
+  for (double x : all) sum += x, most = std::max(most, x);
   ++steps_since_balance_;
   const double mean = sum / comm_.size();
-  const bool due = steps_since_balance_ >= kBalanceSteps && mean > 0 && w[0] > (1.0 + kImbalance) * mean;
+  const bool due = steps_since_balance_ >= kBalanceSteps && mean > 0 && most > (1.0 + kImbalance) * mean;
   if (!due) return false;
   // the same tree (its keys and root cell: the results do not change), new pieces
   distribute_impl(support_ratio, {}, &tree_.root_center(), tree_.root_half());
@@ -125,18 +120,11 @@ void Domain::keep_slice() {
   if (K == 1 || distributed_ || sliced_total_) return;
   const std::size_t n = p_.size();
   const std::size_t a = n * static_cast<std::size_t>(r) / K, b = n * static_cast<std::size_t>(r + 1) / K;
-  std::vector<std::size_t> order(b - a);
-  for (std::size_t k = 0; k < order.size(); ++k) order[k] = a + k;
+  std::vector<long long> rows(b - a);
+  for (std::size_t k = 0; k < rows.size(); ++k) rows[k] = static_cast<long long>(a + k);
   Particles q;
-  q.resize(order.size());
-  std::size_t f = 0;
-  std::vector<const void*> src;
-  p_.for_each_field([&](const char*, const auto& arr) { src.push_back(arr.data()); });
-  q.for_each_field([&](const char*, auto& arr) {
-    using T = typename std::decay_t<decltype(arr)>::value_type;
-    const T* from = static_cast<const T*>(src[f++]);
-    std::copy(from + a, from + b, arr.begin());
-  });
+  q.resize(rows.size());
+  q.copy_rows(p_, rows);
   std::swap(p_, q);
   cost_.clear();
   distributed_ = false;  // (until distribute())
@@ -300,18 +288,7 @@ void Domain::distribute_impl(double support_ratio, const std::vector<std::vector
   send.clear();
   Particles q;
   q.resize(mine);
-  {  // the staying particles, field by field
-    std::vector<const void*> src;
-    p_.for_each_field([&](const char*, const auto& arr) { src.push_back(arr.data()); });
-    std::size_t f = 0;
-    q.for_each_field([&](const char*, auto& arr) {
-      using T = typename std::decay_t<decltype(arr)>::value_type;
-      const T* s = static_cast<const T*>(src[f++]);
-      T* d = arr.data();
-      for (std::size_t k = 0; k < mine; ++k)
-        if (from[k] >= 0) d[k] = s[from[k]];
-    });
-  }
+  q.copy_rows(p_, from);  // the staying particles
   std::vector<double> cost(mine, 0.0);
   std::vector<std::vector<double>> ex(extra.size(), std::vector<double>(mine));
   std::size_t got = 0;

@@ -43,4 +43,17 @@ void Particles::permute(const std::vector<std::size_t>& order) {
   });
 }
 
+void Particles::copy_rows(const Particles& src, const std::vector<long long>& from) {
+  std::vector<const void*> in;
+  src.for_each_field([&](const char*, const auto& a) { in.push_back(a.data()); });
+  std::size_t f = 0;
+  for_each_field([&](const char*, auto& a) {
+    using T = typename std::decay_t<decltype(a)>::value_type;
+    const T* s = static_cast<const T*>(in[f++]);
+    T* d = a.data();
+    for (std::size_t k = 0; k < from.size(); ++k)
+      if (from[k] >= 0) d[k] = s[from[k]];
+  });
+}
+
 }  // namespace emden

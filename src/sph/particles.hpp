@@ -63,6 +63,10 @@ struct Particles {
   // Reorder every array so that new index k holds old index order[k].
   void permute(const std::vector<std::size_t>& order);
 
+  // Every field's element k from src's element from[k], where from[k] >= 0 (the others are
+  // left as they are); this must already have from.size() elements.
+  void copy_rows(const Particles& src, const std::vector<long long>& from);
+
   // Calls f(name, array) for every field, in the list's order.
   template <class F>
   void for_each_field(F&& f) {
