@@ -273,7 +273,9 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     for (std::size_t i = 0; i < own; ++i)
       if (!act || act->active[i]) work += d.cost()[i];
     d.add_work(work);
-    const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
+    // (decided from the settings alone, never from this rank's data: every rank must reach
+    // the same collectives, and a rank without particles has no time_bin array)
+    const bool limiter = act && act->limiter_levels >= 0;
     if (limiter) d.reduce_halo_min(w.wake);
     d.drop_halo();
     if (act) extend();  // (back to the own particles)

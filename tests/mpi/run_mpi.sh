@@ -22,7 +22,7 @@ Q="--set output.progress_interval=1e9"
 mpi() {  # mpi K ARGS...: the MPI binary on K ranks, one thread each
   local k=$1
   shift
-  OMP_NUM_THREADS=1 timeout 600 mpirun --oversubscribe -np "$k" "$MPI_BIN" "$@"
+  OMP_NUM_THREADS=1 timeout "${MPI_TIMEOUT:-600}" mpirun --oversubscribe -np "$k" "$MPI_BIN" "$@"
 }
 serial() {  # the OpenMP binary on 2 threads
   OMP_NUM_THREADS=2 timeout 600 "$SERIAL_BIN" "$@"
@@ -99,6 +99,22 @@ t_polytrope_relaxed() {  # the relaxation stage (fixed entropy, damping) runs di
 }
 t_turbulent_cloud() {  # FFTW velocity field, barotropic EOS, gravity
   agree cloud params/turbulent_cloud.toml "--set ic.particles=3000 --set time.max_steps=30" 2 4
+}
+
+# Tiny and uneven pieces: N = 60, 150 and 2000 (15 to 1000 particles a rank, the pieces cut
+# by measured work) on 2, 3 and 4 ranks, with block steps and the limiter and with global
+# steps, each bit for bit the OpenMP run.  Every collective must be reached by every rank
+# whatever its particle count or active set: a rank-dependent choice of a collective hangs
+# (mpirun's time limit then fails the check).
+t_tiny_pieces() {
+  local n mode settings
+  for n in 60 150 2000; do
+    for mode in block global; do
+      settings="--set ic.particles=$n --set time.end=0.3 --set output.snapshot_interval=0.15"
+      [ "$mode" = global ] && settings="$settings --set time.individual_steps=false"
+      MPI_TIMEOUT=60 agree "tiny/${mode}_$n" params/evrard.toml "$settings" 2 3 4 || return 1
+    done
+  done
 }
 
 # Restart files written on 2 ranks continue on 1 and on 4 ranks bitwise as the
@@ -311,7 +327,7 @@ if ! command -v mpirun >/dev/null 2>&1; then
   echo "mpi-test: SKIPPED: mpirun not found (make deps installs openmpi-bin)"
   exit 0
 fi
-for t in ${MPI_TESTS:-mpi_unit sod sedov sedov_global evrard evrard_20_steps hybrid_threads evrard_direct polytrope_relaxed turbulent_cloud \
+for t in ${MPI_TESTS:-mpi_unit sod sedov sedov_global evrard evrard_20_steps hybrid_threads evrard_direct polytrope_relaxed turbulent_cloud tiny_pieces \
   restart_across_ranks gravity_vs_direct ic_file_parallel_read disk_full write_fails_on_one_rank bad_input signal_stop signal_usr1_to_mpirun}; do
   check "$t" "t_$t"
 done
