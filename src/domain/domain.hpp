@@ -60,7 +60,8 @@ class Domain {
   struct StepArrays {
     std::vector<unsigned char> active;
     std::vector<double> dt_own;
-    std::vector<int> nb_min, wake;
+    std::vector<int> cap;                         // the limiter's bound on each held particle's bin
+    std::vector<unsigned char> source, woken;     // the limiter's sources; the particles it woke
   };
   StepArrays& step_arrays() { return step_; }
 

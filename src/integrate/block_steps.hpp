@@ -74,6 +74,7 @@ struct BlockSettings {
 // What one block step did.
 struct BlockStepReport {
   std::size_t active = 0;   // particles whose step ended (and got new forces)
+  std::size_t woken = 0;    // particles woken up by the limiter (their step cut to end here)
   double dt_sync = 0;       // time from the previous synchronisation point
   double time = 0;          // the time reached
   double dt_min_step = 0;   // the shortest particle step in progress at the start

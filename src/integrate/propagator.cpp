@@ -6,6 +6,7 @@
 #include <sstream>
 #include <cstdlib>
 
+#include "integrate/limiter.hpp"
 #include "util/errors.hpp"
 
 namespace emden {
@@ -74,10 +75,21 @@ std::vector<std::size_t> Propagator::forces(Domain& d, double dt_prev, DensitySt
     order = d.sync(kernel_.support());
   }
   divided_forces(d, nullptr, dt_prev, stats);
+  d.drop_halo();
   return order;
 }
 
 namespace {
+// The statistics of a second density loop of the same step added to the first's.
+void add_density_stats(DensityStats& st, const DensityStats& more) {
+  st.iterations += more.iterations;
+  st.bisections += more.bisections;
+  st.max_iterations = std::max(st.max_iterations, more.max_iterations);
+  st.solved += more.solved;
+  st.neighbours += more.neighbours;
+  st.unconverged += more.unconverged;
+  st.mean_neighbours = st.solved ? static_cast<double>(st.neighbours) / static_cast<double>(st.solved) : 0.0;
+}
 // The density loop's statistics summed over the ranks (each solved its own piece); the
 // first unconverged IDs are the first ones in particle order, i.e. in rank order.
 void reduce_density_stats(const Comm& comm, DensityStats& st) {
@@ -142,14 +154,9 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     const std::size_t n = p.size();
     w.active.resize(n);
     w.dt_own.resize(n, 0.0);
-    w.nb_min.resize(n, std::numeric_limits<int>::max());
-    w.wake.resize(n, std::numeric_limits<int>::max());
     for (std::size_t i = own; i < n; ++i) w.active[i] = p.ti_end[i] == ti;
     act->active = w.active.data();
     act->dt = w.dt_own.data();
-    act->time_bin = p.time_bin.data();
-    act->neighbour_min_bin = w.nb_min.data();
-    act->wake_bin = w.wake.data();
   };
   auto any = [&](bool mine) {
     std::int64_t v = mine ? 1 : 0;
@@ -273,13 +280,6 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     for (std::size_t i = 0; i < own; ++i)
       if (!act || act->active[i]) work += d.cost()[i];
     d.add_work(work);
-    // (decided from the settings alone, never from this rank's data: every rank must reach
-    // the same collectives, and a rank without particles has no time_bin array)
-    const bool limiter = act && act->limiter_levels >= 0;
-    if (limiter) d.reduce_halo_min(w.wake);
-    d.drop_halo();
-    if (act) extend();  // (back to the own particles)
-    w.active.resize(own);
   }
 }
 
@@ -502,16 +502,11 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   // (kept in the domain between steps: fresh arrays every step would page-fault anew, since
   // main() has every large allocation mapped and unmapped on its own)
   const std::size_t n_here = p.size();  // (distributed: a rebuild may have moved particles between ranks)
-  const long nl_here = static_cast<long>(n_here);
   Domain::StepArrays& w = d.step_arrays();
   std::vector<unsigned char>& active = w.active;
   std::vector<double>& dt_own = w.dt_own;
-  std::vector<int>& nb_min = w.nb_min;
-  std::vector<int>& wake = w.wake;
   active.resize(n_here);
   dt_own.resize(n_here);
-  nb_min.assign(n_here, std::numeric_limits<int>::max());
-  wake.assign(n_here, std::numeric_limits<int>::max());
   for (std::size_t i = 0; i < n_here; ++i) {
     active[i] = p.ti_end[i] == ti1;
     dt_own[i] = tl.time_of(p.ti_end[i]) - tl.time_of(p.ti_begin[i]);
@@ -519,60 +514,138 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   ActiveSet act;
   act.active = active.data();
   act.dt = dt_own.data();
-  act.time_bin = p.time_bin.data();
-  act.limiter_levels = bs.limiter_levels;
-  act.neighbour_min_bin = nb_min.data();
-  act.wake_bin = wake.data();
   ti_ = ti1;
   divided_forces(d, &act, 0.0, stats);
 
   PhaseTimer t(phases_, "integrate");
-  // ---- 6. wake-ups: a particle whose neighbour's step is more than the limiter factor
-  // shorter ends its step at the next multiple of (that step x factor); its opening kick
-  // is corrected to the shortened step (its drift is not redone).
-  if (bs.limiter_levels >= 0) {
-    for (std::size_t i = 0; i < n_here; ++i) {
-      if (active[i] || wake[i] >= p.time_bin[i]) continue;
-      const int w = std::max(0, wake[i]);
-      const std::int64_t end = ((ti1 >> w) + 1) << w;
-      if (end >= p.ti_end[i]) continue;
-      const double tb = tl.time_of(p.ti_begin[i]);
-      const double shorten = 0.5 * ((tl.time_of(end) - tb) - (tl.time_of(p.ti_end[i]) - tb));
-      p.vel_half[i] += shorten * p.acc[i];
-      if (evolve_u) p.u_half[i] += shorten * p.dudt[i];
-      else lost += p.mass[i] * p.dudt[i] * shorten;
-      p.ti_end[i] = end;
-      p.time_bin[i] = w;
-      predict(static_cast<long>(i), t1);
-    }
-  }
-
-  // ---- 7. close the active particles' steps: second half kick with the new forces, and
-  // the longest step the criteria and the limiter allow for the next one.
   const double tick = tl.tick();
+  const int max_bin = BlockTimeline::aligned_bin(ti1);
+  // ---- 6. close the steps of the particles computed at t1 (those of `active`): second half
+  // kick with the new forces; the longest step the criteria allow for the next one, as a
+  // bin (a multiple of itself from t1), kept in time_bin for the limiter.  ti_end stays t1:
+  // the next call opens the step.
+  auto close = [&](const std::vector<unsigned char>& which) {
+    const long nh = static_cast<long>(n_here);
 #pragma omp parallel for schedule(static)
-  for (long i = 0; i < nl_here; ++i) {
-    if (!active[i]) continue;
-    const double h_dt = 0.5 * dt_own[i];
-    p.vel[i] = p.vel_half[i] + h_dt * p.acc[i];
-    if (evolve_u) {
-      p.u[i] = p.u_half[i] + h_dt * p.dudt[i];
-      p.pressure[i] = eos_.pressure(p.rho[i], p.u[i]);
-      p.cs[i] = eos_.sound_speed(p.rho[i], p.u[i]);
+    for (long i = 0; i < nh; ++i) {
+      if (!which[i]) continue;
+      const double h_dt = 0.5 * dt_own[i];
+      p.vel[i] = p.vel_half[i] + h_dt * p.acc[i];
+      if (evolve_u) {
+        p.u[i] = p.u_half[i] + h_dt * p.dudt[i];
+        p.pressure[i] = eos_.pressure(p.rho[i], p.u[i]);
+        p.cs[i] = eos_.sound_speed(p.rho[i], p.u[i]);
+      }
+      p.dt_allowed[i] = bs.criteria.capped(bs.criteria.particle(p, i));
+      p.time_bin[i] = std::max(0, std::min(tl.bin_for(p.dt_allowed[i]), max_bin));
     }
-    double dt = bs.criteria.capped(bs.criteria.particle(p, i));
-    if (bs.limiter_levels >= 0) {
-      if (nb_min[i] != std::numeric_limits<int>::max())
-        dt = std::min(dt, std::ldexp(tick, nb_min[i] + bs.limiter_levels));
-      if (wake[i] != std::numeric_limits<int>::max()) dt = std::min(dt, std::ldexp(tick, std::max(0, wake[i])));
+    // (A negative final u is reported by Simulation's check after every step, as for the
+    // global step.)
+    if (!evolve_u)
+      for (std::size_t i = 0; i < n_here; ++i)
+        if (which[i]) lost += p.mass[i] * p.dudt[i] * 0.5 * dt_own[i];
+  };
+  close(active);
+  std::size_t woken_total = 0;
+
+  // ---- 7. the limiter on the new steps (limiter_sweep): the new bins lowered to within
+  // 2^levels of every neighbour's new or current bin, until nothing changes; a particle in
+  // the middle of a step that is too long for a neighbour's new step is woken up
+  // (Durier & Dalla Vecchia 2012, MNRAS 419, 465): its step ends here at t1, its opening
+  // half kick is corrected to the step it took (and its drift with it, exact for a constant
+  // acceleration), it gets density and forces at t1 and a new step, and is a source of the
+  // limiter in its turn.  Every decision that chooses a collective is taken globally.
+  if (bs.limiter_levels >= 0) {
+    std::vector<unsigned char>& source = w.source;  // new bins to spread to the neighbours
+    std::vector<int>& cap = w.cap;
+    std::vector<unsigned char>& woken = w.woken;
+    source.assign(active.begin(), active.end());
+    auto any = [&](bool mine) {
+      std::int64_t v = mine ? 1 : 0;
+      return comm.max(v) != 0;
+    };
+    const std::size_t own = d.own();
+    bool more = any(std::find(source.begin(), source.begin() + own, 1) != source.begin() + own);
+    while (more) {
+      // the caps from the sources' walks (the halo's bins current; leaves fetched as met)
+      d.update_halo({"time_bin"});
+      for (int pass = 0;; ++pass) {
+        if (pass > 8) throw std::logic_error("limiter: the halo is still incomplete after 8 passes");
+        const std::size_t held = p.size();
+        cap.assign(held, std::numeric_limits<int>::max());
+        source.resize(held, 0);
+        WorkRange mine;  // (this rank's own particles)
+        mine.end = own;
+        const std::vector<int> absent = limiter_sweep(p, d.tree(), kernel_.support(), source.data(),
+                                                      p.time_bin.data(), bs.limiter_levels, cap.data(), mine);
+        if (!any(!absent.empty())) break;
+        PhaseTimer tx(phases_, "exchange");
+        d.fetch_halo(absent, halo_fields());
+      }
+      d.reduce_halo_min(cap);
+      // apply them: lower new bins (sources again), wake up those in the middle of a step
+      woken.assign(own, 0);
+      std::fill(source.begin(), source.end(), 0);
+      bool lowered = false, any_woken = false;
+      for (std::size_t i = 0; i < own; ++i) {
+        if (cap[i] >= p.time_bin[i]) continue;
+        const int b = std::max(0, cap[i]);
+        if (p.ti_end[i] == ti1) {  // a new step: shorter
+          p.time_bin[i] = b;
+          p.dt_allowed[i] = std::min(p.dt_allowed[i], std::ldexp(tick, b));
+          source[i] = 1;
+          lowered = true;
+        } else {
+          woken[i] = 1;
+          any_woken = true;
+        }
+      }
+      if (any(any_woken)) {
+        // the woken steps end at t1: kick (and drift) corrected from the step they opened,
+        // [tb, te], to [tb, t1]
+        std::size_t nw = 0;
+        for (std::size_t i = 0; i < own; ++i) {
+          if (!woken[i]) continue;
+          ++nw;
+          const double tb = tl.time_of(p.ti_begin[i]), te = tl.time_of(p.ti_end[i]);
+          const double shorten = 0.5 * ((t1 - tb) - (te - tb));
+          p.pos[i] += ((t1 - tb) * shorten) * p.acc[i];
+          p.vel_half[i] += shorten * p.acc[i];
+          if (evolve_u) p.u_half[i] += shorten * p.dudt[i];
+          else lost += p.mass[i] * p.dudt[i] * shorten;
+          p.ti_end[i] = ti1;
+          predict(static_cast<long>(i), t1);
+          dt_own[i] = t1 - tb;
+        }
+        std::int64_t nw_all = static_cast<std::int64_t>(nw);
+        comm.allreduce_sum(&nw_all, 1);
+        woken_total += static_cast<std::size_t>(nw_all);
+        {
+          PhaseTimer tt(phases_, "tree");
+          d.refit_distributed(kernel_.support());
+          d.update_halo({"pos", "vel", "u", "ti_end", "time_bin"});
+        }
+        // density, gravity and forces of the woken ones
+        active.assign(p.size(), 0);
+        std::copy(woken.begin(), woken.end(), active.begin());
+        dt_own.resize(p.size(), 0.0);
+        act.active = active.data();
+        act.dt = dt_own.data();
+        DensityStats round;
+        divided_forces(d, &act, 0.0, round);
+        add_density_stats(stats, round);
+        woken.resize(p.size(), 0);
+        close(woken);
+        for (std::size_t i = 0; i < own; ++i)
+          if (woken[i]) source[i] = 1;
+      }
+      more = any(lowered || any_woken);
     }
-    p.dt_allowed[i] = dt;
   }
-  // (A negative final u is reported by Simulation's check after every step, as for the
-  // global step.)
-  if (!evolve_u)
-    for (std::size_t i = 0; i < n_here; ++i)
-      if (active[i]) lost += p.mass[i] * p.dudt[i] * 0.5 * dt_own[i];
+  d.drop_halo();
+  active.resize(d.own());
+  dt_own.resize(d.own());
+  rep.woken = woken_total;
 
   comm.allreduce_sum(&lost, 1);
   rep.energy_lost = lost.value();

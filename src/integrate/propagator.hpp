@@ -45,8 +45,9 @@ class Propagator {
   // Opens the steps of the particles whose step ended at tl.ti (bins from dt_allowed, kick
   // by half their step), drifts every particle to the next tick at which some step ends
   // (positions; velocities, u, h, rho and pressure predicted), computes density, gravity
-  // and forces of the particles whose step ends there, wakes up neighbours (limiter), and
-  // closes their steps (second half kick, new dt_allowed).  Throws RunFailure as forces().
+  // and forces of the particles whose step ends there and closes their steps (second half
+  // kick, new dt_allowed and bin), then applies the limiter to the new bins, waking up (and
+  // computing at once) the neighbours whose steps are too long.  Throws RunFailure as forces().
   BlockStepReport block_step(Domain& d, BlockTimeline& tl, const BlockSettings& bs, DensityStats& stats) const;
 
  private:

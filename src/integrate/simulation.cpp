@@ -198,14 +198,14 @@ std::size_t Simulation::block_step() {
   } catch (const RunFailure& e) {
     throw RunFailure(at_step() + e.what());
   }
-  record_density_stats(ds, r.active);
+  record_density_stats(ds, r.active + r.woken);
   e_lost_ += r.energy_lost;
   time_ = r.time;  // the segment's end exactly when the step closed it
   dt_prev_ = r.dt_sync;
   dt_shortest_ = r.dt_min_step;
   ++step_;
-  particle_updates_ += static_cast<std::int64_t>(r.active);
-  return r.active;
+  particle_updates_ += static_cast<std::int64_t>(r.active + r.woken);
+  return r.active + r.woken;  // (all N: every particle is synchronised at this time)
 }
 
 void Simulation::relax(const Relaxation& rx) {

@@ -654,14 +654,6 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
 
 using hydro_detail::ForceRecord;
 
-namespace {
-// *a = min(*a, v) atomically: the result does not depend on the order of the updates.
-inline void atomic_min(int* a, int v) {
-  int cur = __atomic_load_n(a, __ATOMIC_RELAXED);
-  while (v < cur && !__atomic_compare_exchange_n(a, &cur, v, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
-  }
-}
-}  // namespace
 
 HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkRange range) const {
   const double zeta = kernel_.support();
@@ -675,7 +667,6 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
   const Vec3* vel = p.vel.data();
   const double *h = p.h.data(), *rho = p.rho.data(), *cs = p.cs.data(), *u = p.u.data();
   const double *pressure = p.pressure.data(), *mass = p.mass.data();
-  const bool limiter = act && act->time_bin && act->limiter_levels >= 0;
   const PairOps ops = pair_ops();  // for this kernel's shape and the CPU
   const ForceTermsFn terms_fn = ops.forces(shape_id(polys_));
   const NearSelectFn select_pairs = ops.select(true, box.periodic);
@@ -787,8 +778,6 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
         for (int i = group.begin; i < group.begin + group.count; ++i) {
           if (act && !act->active[i]) continue;
           const ForceRecord& a = rec[i];
-          const int bin_i = limiter ? act->time_bin[i] : 0;
-          int nb_min_bin = std::numeric_limits<int>::max();
           const double ri2max = zeta * zeta * h[i] * h[i];
           const Vec3 xi = pos[i];
           // The neighbours: r < zeta max(h_i, h_j), not i itself.
@@ -796,12 +785,6 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
           pl.n = m;
           for (int t = 0; t < m; ++t) {
             const int k = pl.k[t], j = cand[k];
-            if (limiter) {
-              const int bin_j = act->time_bin[j];
-              nb_min_bin = std::min(nb_min_bin, bin_j);
-              if (!act->active[j] && bin_j > bin_i + act->limiter_levels)
-                atomic_min(&act->wake_bin[j], bin_i + act->limiter_levels);
-            }
             const ForceRecord& b = rec[j];
             store_separation(block, k, xi, image_of, t, pl.dx.data(), pl.dy.data(), pl.dz.data(), pl.r2.data());
             pl.s2[t] = support2[k];
@@ -852,7 +835,6 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
           // conductive heating the EOS discards, for the E_lost column of energy.txt.
           p.dudt[i] = evolve_u ? dudt_pdv + dudt_visc + dudt_cond : dudt_visc + dudt_cond;
           p.vsig_max[i] = vsig_max;
-          if (limiter) act->neighbour_min_bin[i] = nb_min_bin;
         }
       }
     }

@@ -127,13 +127,6 @@ struct KernelPolys {
 struct ActiveSet {
   const unsigned char* active = nullptr;  // active[i] != 0: particle i is updated
   const double* dt = nullptr;             // each particle's step that has just ended (code time)
-  // Limiter (Saitoh & Makino 2009; Durier & Dalla Vecchia 2012), in the force loop:
-  const int* time_bin = nullptr;    // every particle's current time bin
-  int limiter_levels = -1;          // log2 of time.limiter_factor (< 0: no limiter)
-  int* neighbour_min_bin = nullptr;  // out, active i: min time_bin over i's neighbours
-  // out, inactive j: lowered (atomic min, so order-independent) to time_bin_i + levels when an
-  // active neighbour i has time_bin_i + levels < time_bin_j: j must be woken up.
-  int* wake_bin = nullptr;
   bool is_active(std::size_t i) const { return !active || active[i]; }
 };
 
