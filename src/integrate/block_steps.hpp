@@ -3,17 +3,22 @@
 //
 // The run is cut into segments that end at its output times (the next snapshot, restart
 // file, energy row or time.end, whichever comes first).  A segment [t0, t1] is 2^48 ticks
-// and a particle's step is 2^b ticks (its time bin b, 0 <= b <= 48), so every step ends on
-// the segment's end and times are t0 + ticks * (t1 - t0) / 2^48: no floating-point time is
-// accumulated, and every particle is synchronised at every output time.
+// and a particle's step is at most 2^b ticks (its time bin b, 0 <= b <= 48) and ends on a
+// multiple of 2^b, so every step ends on the segment's end; times are
+// t0 + ticks * (t1 - t0) / 2^48: no floating-point time is accumulated, and every particle
+// is synchronised at every output time.
 //
-// A step starts only on a multiple of its own length: a particle moves to a longer step
-// only where it is synchronised with it, to a shorter one at once.  Saitoh & Makino (2009)
-// limiter: no step longer than time.limiter_factor times the shortest step among the
-// particle's neighbours, and a particle whose neighbour's step is more than that factor
-// shorter is woken up (Durier & Dalla Vecchia 2012, MNRAS 419, 465): its step ends at the
-// next multiple of (its neighbour's step x the factor), with the opening half kick
-// corrected to the shortened step.
+// A step of bin b ends on a multiple of 2^b ticks: a particle whose step grows at a tick
+// that is not a multiple of its new length takes the remainder first (GADGET-4 and SWIFT
+// keep it on its old step until such a multiple instead; here a woken particle, whose new
+// step starts wherever its neighbour's does, is not held to the shortest bin that divides
+// that tick).  Saitoh & Makino (2009)
+// limiter, applied to the new steps (integrate/limiter.hpp): no step longer than
+// time.limiter_factor times the new or current step of any neighbour, and a particle in
+// the middle of a step that a neighbour's new step makes too long is woken up (Durier &
+// Dalla Vecchia 2012, MNRAS 419, 465): its step ends at once, at the synchronisation point
+// where the neighbour's new step starts (cut_step_short), and it gets density, forces and
+// a new step there.
 #pragma once
 
 #include <cmath>
@@ -52,13 +57,12 @@ struct BlockTimeline {
     while (b > 0 && std::ldexp(tk, b) > dt) --b;
     return b;
   }
-  // The longest step that may start at tick k: 2^b ticks with k a multiple of 2^b.
-  static int aligned_bin(std::int64_t k) {
-    if (k == 0) return kMaxBin;
-    int b = 0;
-    while (b < kMaxBin && ((k >> b) & 1) == 0) ++b;
-    return b;
-  }
+  // The end of a step of bin b that starts at tick k: the next multiple of 2^b after k, so
+  // that every step ends on a multiple of its own length (and the segment's end, 2^48, on
+  // every bin).  From a tick that is a multiple of 2^b that is k + 2^b; from one that is
+  // not (a particle whose step grows, or one woken up, at a synchronisation point of a
+  // shorter bin) the first step is the shorter remainder, never longer than 2^b.
+  static std::int64_t step_end(std::int64_t k, int b) { return ((k >> b) + 1) << b; }
 };
 
 struct BlockSettings {
@@ -70,6 +74,21 @@ struct BlockSettings {
   // (bounding boxes, support radii and multipoles of the drifted particles).
   double rebuild_fraction = 0.05;
 };
+
+// A particle's step [tb, te] cut short to end at t1 (a wake-up by the limiter; Durier &
+// Dalla Vecchia 2012, sec. 3): the opening half kick, given for the whole step, is corrected
+// to the step taken, v_half += a (t1 - te) / 2 (u_half likewise), and the drift since tb,
+// made with the old v_half, with it: x += (t1 - tb) a (t1 - te) / 2.  Under a constant
+// acceleration the particle is then where the leapfrog step [tb, t1] puts it.  Returns the
+// kick's change of time, (t1 - te) / 2 (the heating a non-evolving EOS discards changes by
+// m du/dt times it).
+inline double cut_step_short(Particles& p, std::size_t i, double tb, double te, double t1, bool evolve_u) {
+  const double shorten = 0.5 * ((t1 - tb) - (te - tb));
+  p.pos[i] += ((t1 - tb) * shorten) * p.acc[i];
+  p.vel_half[i] += shorten * p.acc[i];
+  if (evolve_u) p.u_half[i] += shorten * p.dudt[i];
+  return shorten;
+}
 
 // What one block step did.
 struct BlockStepReport {

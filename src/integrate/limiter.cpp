@@ -42,16 +42,12 @@ std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double ze
       for (int i = grp.begin; i < grp.begin + grp.count; ++i) {
         if (!source[i]) continue;
         const double ri2 = zeta * zeta * p.h[i] * p.h[i];  // (as the force loop's pairs)
-        int gather = std::numeric_limits<int>::max();
         for (const int j : cand) {
           if (j == i) continue;
           const Vec3 dx = box.separation(p.pos[i], p.pos[j]);
           const double r2 = dot(dx, dx);
-          if (!(r2 < std::max(ri2, zeta * zeta * p.h[j] * p.h[j]))) continue;
-          atomic_min(&cap[j], bin[i] + levels);
-          gather = std::min(gather, bin[j] + levels);
+          if (r2 < std::max(ri2, zeta * zeta * p.h[j] * p.h[j])) atomic_min(&cap[j], bin[i] + levels);
         }
-        if (gather != std::numeric_limits<int>::max()) atomic_min(&cap[i], gather);
       }
     }
     if (!my_absent.empty()) {

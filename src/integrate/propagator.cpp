@@ -363,6 +363,50 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
   }
 }
 
+void Propagator::limit_new_bins(Domain& d, int levels, double tick) const {
+  // (every particle has a new bin: the limiter lowers bins only, until nothing changes)
+  Particles& p = d.particles();
+  const Comm& comm = d.comm();
+  const std::size_t own = d.own();
+  Domain::StepArrays& w = d.step_arrays();
+  std::vector<unsigned char>& source = w.source;
+  std::vector<int>& cap = w.cap;
+  source.assign(own, 1);
+  auto any = [&](bool mine) {
+    std::int64_t v = mine ? 1 : 0;
+    return comm.max(v) != 0;
+  };
+  bool more = any(own > 0);
+  while (more) {
+    d.update_halo({"time_bin"});
+    for (int pass = 0;; ++pass) {
+      if (pass > 8) throw std::logic_error("limiter: the halo is still incomplete after 8 passes");
+      const std::size_t held = p.size();
+      cap.assign(held, std::numeric_limits<int>::max());
+      source.resize(held, 0);
+      WorkRange mine;
+      mine.end = own;
+      const std::vector<int> absent =
+          limiter_sweep(p, d.tree(), kernel_.support(), source.data(), p.time_bin.data(), levels, cap.data(), mine);
+      if (!any(!absent.empty())) break;
+      PhaseTimer tx(phases_, "exchange");
+      d.fetch_halo(absent, halo_fields());
+    }
+    d.reduce_halo_min(cap);
+    std::fill(source.begin(), source.end(), 0);
+    bool lowered = false;
+    for (std::size_t i = 0; i < own; ++i)
+      if (cap[i] < p.time_bin[i]) {
+        p.time_bin[i] = std::max(0, cap[i]);
+        p.dt_allowed[i] = std::min(p.dt_allowed[i], std::ldexp(tick, p.time_bin[i]));
+        source[i] = 1;
+        lowered = true;
+      }
+    more = any(lowered);
+  }
+  d.drop_halo();
+}
+
 BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const BlockSettings& bs,
                                        DensityStats& stats) const {
   Particles& p = d.particles();
@@ -378,7 +422,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
   const double t_start = tl.time_of(ti0);
 
   // ---- 1. open the steps that start here: the longest power-of-two step within
-  // dt_allowed that starts on a multiple of itself; kick by half of it.
+  // dt_allowed, ending on a multiple of itself (BlockTimeline::step_end); kick by half of it.
   {
     PhaseTimer t(phases_, "integrate");
     std::vector<std::size_t> too_short;
@@ -412,14 +456,18 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
         msg << " " << static_cast<std::uint64_t>(worst[k].second);
       throw RunFailure(msg.str());
     }
-    const int max_bin = BlockTimeline::aligned_bin(ti0);
+#pragma omp parallel for schedule(static)
+    for (long i = 0; i < nl; ++i)
+      if (p.ti_end[i] == ti0) p.time_bin[i] = tl.bin_for(p.dt_allowed[i]);
+    // At a segment's start every particle opens a step: their bins, from the criteria alone
+    // where no step closed before (the run's start), go through the limiter, so that the
+    // first synchronisation point does not wake up the whole cold gas around a hot spot.
+    if (ti0 == 0 && bs.limiter_levels >= 0) limit_new_bins(d, bs.limiter_levels, tl.tick());
 #pragma omp parallel for schedule(static)
     for (long i = 0; i < nl; ++i) {
       if (p.ti_end[i] != ti0) continue;
-      const int b = std::min(tl.bin_for(p.dt_allowed[i]), max_bin);
-      p.time_bin[i] = b;
       p.ti_begin[i] = ti0;
-      p.ti_end[i] = ti0 + (std::int64_t(1) << b);
+      p.ti_end[i] = BlockTimeline::step_end(ti0, p.time_bin[i]);
       const double dt = tl.time_of(p.ti_end[i]) - t_start;
       p.vel_half[i] = p.vel[i] + (0.5 * dt) * p.acc[i];
       p.u_half[i] = evolve_u ? p.u[i] + 0.5 * dt * p.dudt[i] : p.u[i];
@@ -519,11 +567,9 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
 
   PhaseTimer t(phases_, "integrate");
   const double tick = tl.tick();
-  const int max_bin = BlockTimeline::aligned_bin(ti1);
   // ---- 6. close the steps of the particles computed at t1 (those of `active`): second half
   // kick with the new forces; the longest step the criteria allow for the next one, as a
-  // bin (a multiple of itself from t1), kept in time_bin for the limiter.  ti_end stays t1:
-  // the next call opens the step.
+  // bin, kept in time_bin for the limiter.  ti_end stays t1: the next call opens the step.
   auto close = [&](const std::vector<unsigned char>& which) {
     const long nh = static_cast<long>(n_here);
 #pragma omp parallel for schedule(static)
@@ -537,7 +583,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
         p.cs[i] = eos_.sound_speed(p.rho[i], p.u[i]);
       }
       p.dt_allowed[i] = bs.criteria.capped(bs.criteria.particle(p, i));
-      p.time_bin[i] = std::max(0, std::min(tl.bin_for(p.dt_allowed[i]), max_bin));
+      p.time_bin[i] = std::max(0, tl.bin_for(p.dt_allowed[i]));
     }
     // (A negative final u is reported by Simulation's check after every step, as for the
     // global step.)
@@ -608,11 +654,8 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
           if (!woken[i]) continue;
           ++nw;
           const double tb = tl.time_of(p.ti_begin[i]), te = tl.time_of(p.ti_end[i]);
-          const double shorten = 0.5 * ((t1 - tb) - (te - tb));
-          p.pos[i] += ((t1 - tb) * shorten) * p.acc[i];
-          p.vel_half[i] += shorten * p.acc[i];
-          if (evolve_u) p.u_half[i] += shorten * p.dudt[i];
-          else lost += p.mass[i] * p.dudt[i] * shorten;
+          const double shorten = cut_step_short(p, i, tb, te, t1, evolve_u);
+          if (!evolve_u) lost += p.mass[i] * p.dudt[i] * shorten;
           p.ti_end[i] = ti1;
           predict(static_cast<long>(i), t1);
           dt_own[i] = t1 - tb;
@@ -636,6 +679,11 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
         add_density_stats(stats, round);
         woken.resize(p.size(), 0);
         close(woken);
+        for (std::size_t i = 0; i < own; ++i)  // (within the cap that woke it)
+          if (woken[i] && cap[i] < p.time_bin[i]) {
+            p.time_bin[i] = std::max(0, cap[i]);
+            p.dt_allowed[i] = std::min(p.dt_allowed[i], std::ldexp(tick, p.time_bin[i]));
+          }
         for (std::size_t i = 0; i < own; ++i)
           if (woken[i]) source[i] = 1;
       }

@@ -122,24 +122,35 @@ TEST(BlockTimeline, BinsArePowersOfTwoWithinTheAllowedStep) {
   EXPECT_EQ(tl.time_of(0), 0.3);
 }
 
-TEST(BlockTimeline, AStepStartsOnlyOnAMultipleOfItself) {
-  EXPECT_EQ(BlockTimeline::aligned_bin(0), BlockTimeline::kMaxBin);
-  EXPECT_EQ(BlockTimeline::aligned_bin(1), 0);
-  EXPECT_EQ(BlockTimeline::aligned_bin(12), 2);
-  EXPECT_EQ(BlockTimeline::aligned_bin(std::int64_t(5) << 30), 30);
-  for (std::int64_t k = 1; k < 5000; ++k) {
-    const int b = BlockTimeline::aligned_bin(k);
-    EXPECT_EQ(k % (std::int64_t(1) << b), 0);
-    EXPECT_NE(k % (std::int64_t(1) << (b + 1)), 0);
+TEST(BlockTimeline, AStepEndsOnAMultipleOfItsLengthWithinItsLength) {
+  // From any tick k, a step of bin b ends on the next multiple of 2^b: k + 2^b where k is a
+  // multiple, the shorter remainder where it is not; the segment's end is a multiple of
+  // every bin.
+  EXPECT_EQ(BlockTimeline::step_end(0, 5), 32);
+  EXPECT_EQ(BlockTimeline::step_end(32, 5), 64);
+  EXPECT_EQ(BlockTimeline::step_end(40, 5), 64);
+  EXPECT_EQ(BlockTimeline::step_end(12, 0), 13);
+  EXPECT_EQ(BlockTimeline::step_end(BlockTimeline::kSpan - 1, BlockTimeline::kMaxBin), BlockTimeline::kSpan);
+  std::mt19937_64 rng(5);
+  for (int t = 0; t < 5000; ++t) {
+    const int b = static_cast<int>(rng() % (BlockTimeline::kMaxBin + 1));
+    const std::int64_t k = static_cast<std::int64_t>(rng() % static_cast<std::uint64_t>(BlockTimeline::kSpan));
+    const std::int64_t e = BlockTimeline::step_end(k, b);
+    EXPECT_EQ(e % (std::int64_t(1) << b), 0);
+    EXPECT_GT(e, k);
+    EXPECT_LE(e - k, std::int64_t(1) << b);
+    EXPECT_LE(e, BlockTimeline::kSpan);
   }
 }
 
 // ------------------------------------------------------------------ the limiter
 
 namespace {
-// After a block step: every inactive neighbour j of a particle i updated in it (pairs as in
-// the force loop: r < zeta max(h_i, h_j)) ends its step within 2^(bin_i + levels) ticks.
-// Returns the number of violating pairs.
+// After a block step (a synchronisation point), the limiter on the new steps: for every
+// pair of neighbours (r < zeta max(h_i, h_j), as the force loop's pairs) of which one, i,
+// has just been given a new step (its step ends here; time_bin holds its new bin), the other
+// steps at most 2^levels times longer or shorter, whether its step is new too or is in
+// progress.  Returns the number of violating pairs.
 std::size_t limiter_violations(const Simulation& sim, int levels) {
   const Particles& p = sim.particles();
   const std::int64_t ti = sim.timeline().ti;
@@ -148,10 +159,10 @@ std::size_t limiter_violations(const Simulation& sim, int levels) {
   for (std::size_t i = 0; i < p.size(); ++i) {
     if (p.ti_end[i] != ti) continue;
     for (std::size_t j = 0; j < p.size(); ++j) {
-      if (p.ti_end[j] == ti) continue;
+      if (j == i || (p.ti_end[j] == ti && j < i)) continue;  // (each new-new pair once)
       const double r = norm(sim.box().separation(p.pos[i], p.pos[j]));
       if (r >= zeta * std::max(p.h[i], p.h[j])) continue;
-      if (p.ti_end[j] - ti > (std::int64_t(1) << (p.time_bin[i] + levels))) ++bad;
+      if (std::abs(p.time_bin[j] - p.time_bin[i]) > levels) ++bad;
     }
   }
   return bad;
@@ -163,29 +174,61 @@ Params sedov_params(double limiter) {
   p.set("ic.particles", std::int64_t(4096));
   p.set("time.end", 0.05);
   p.set("time.limiter_factor", limiter);
+  p.set("time.courant", 0.2);  // (as params/sedov.toml)
   return p;
+}
+
+// The shock radius of a blast centred in the unit box: the centre of the shell (of 64 in
+// r < 0.5) with the largest mass-weighted mean SPH density (as analysis/sedov.py).
+double shock_radius(const Particles& p) {
+  const int nb = 64;
+  const double w = 0.5 / nb;
+  std::vector<double> mr(nb, 0.0), m(nb, 0.0);
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const int k = static_cast<int>(norm(p.pos[i] - Vec3(0.5, 0.5, 0.5)) / w);
+    if (k < nb) mr[k] += p.mass[i] * p.rho[i], m[k] += p.mass[i];
+  }
+  int best = 0;
+  for (int k = 0; k < nb; ++k)
+    if (m[k] > 0 && mr[k] / m[k] > mr[best] / std::max(m[best], 1e-300)) best = k;
+  return (best + 0.5) * w;
 }
 }  // namespace
 
-TEST(BlockLimiter, BlastWakesUpItsColdNeighbours) {
-  // A Sedov blast: the hot centre takes steps thousands of times shorter than the cold
-  // gas around it.  With the limiter every cold neighbour of an updated particle is woken
-  // up to within 4x that particle's step; without it, many are not (so the check bites).
-  auto violations = [](double limiter, int levels) {
+TEST(BlockLimiter, NewStepsKeepWithinTheFactorOfEveryNeighboursStep) {
+  // A Sedov blast into a cold medium (Saitoh & Makino 2009): the hot centre takes steps
+  // thousands of times shorter than the cold gas around it.  After every synchronisation
+  // point no new step differs from a neighbour's (new or in progress) by more than the
+  // limiter factor 4, and cold neighbours were woken up (their steps cut short); without
+  // the limiter many pairs violate it (so the check bites) and the blast is wrong: the
+  // shock lags the Sedov-Taylor radius R = 1.15167 (E t^2 / rho)^(1/5) (1.7% at this N
+  // with the limiter, 11% without) and energy is lost (0.82 of E left).
+  auto run = [](double limiter, std::size_t& bad, double& radius, double& energy) {
     Params params = sedov_params(limiter);
     Simulation sim(params);
     sim.start(make_initial_conditions(params));
-    std::size_t bad = 0;
-    for (int s = 0; s < 40; ++s) {
+    bad = 0;
+    while (true) {
       if (!sim.timeline().open) sim.begin_segment(params.get_double("time.end"));
       sim.block_step();
       if (!sim.timeline().open) break;
-      bad += limiter_violations(sim, levels);
+      bad += limiter_violations(sim, 2);
     }
-    return bad;
+    radius = shock_radius(sim.particles());
+    const Energies e = sim.energies();
+    energy = e.kin + e.therm;
   };
-  EXPECT_EQ(violations(4.0, 2), 0u);
-  EXPECT_GT(violations(0.0, 2), 100u);
+  std::size_t bad = 0;
+  double r = 0, e = 0;
+  const double R = 1.15167 * std::pow(0.05 * 0.05, 0.2);
+  run(4.0, bad, r, e);
+  EXPECT_EQ(bad, 0u);
+  EXPECT_LT(std::abs(r / R - 1.0), 0.05) << r << " against " << R;
+  EXPECT_NEAR(e, 1.0, 2e-3);
+  run(0.0, bad, r, e);
+  EXPECT_GT(bad, 100u);
+  EXPECT_GT(std::abs(r / R - 1.0), 0.08) << r << " against " << R;
+  EXPECT_LT(e, 0.95);
 }
 
 // ------------------------------------------------------------------ whole runs
@@ -211,7 +254,7 @@ TEST(BlockSteps, EvrardConservesEnergyAndAgreesWithTheGlobalStep) {
   // Evrard collapse, N = 2000, to t = 0.6 (into the collapse).  Block steps update each
   // particle on its own criteria: far fewer updates, energy conserved within 1e-3 of
   // |E_tot| (the time-integration error of the long steps of the envelope; 5e-4
-  // measured), and the energies within 0.005 |E_pot| of the global-step run's.
+  // measured), and the energies within 1.5e-3 |E_pot| of the global-step run's.
   TempDir tmp;
   // The built-in step factors (C = 0.3, f = 0.25), under which the steps differ most between
   // particles: params/evrard.toml's own (C = 0.6, f = 0.06) make the force criterion decide
@@ -234,9 +277,15 @@ TEST(BlockSteps, EvrardConservesEnergyAndAgreesWithTheGlobalStep) {
   double max_err = 0;
   for (const auto& r : b) max_err = std::max(max_err, std::abs(r[13]));
   EXPECT_LT(max_err, 1e-3);
-  EXPECT_GT(max_err, 0.0);
+  // (the leapfrog's truncation error, far above round-off: below 1e-6 the column would not
+  // be measuring the integration)
+  EXPECT_GT(max_err, 1e-6);
+  // Both runs are second-order integrations of the same equations, each within 1e-3 |E_tot|
+  // (|E_tot| = 0.7 |E_pot| here) of energy conservation: their kinetic, thermal and
+  // potential energies differ by about the sum of the two errors, 1.5e-3 |E_pot|
+  // (5e-4 measured).
   const double epot = std::abs(g1[5]);
-  for (int c : {3, 4, 5}) EXPECT_LT(std::abs(b1[c] - g1[c]), 0.005 * epot) << "column " << c;
+  for (int c : {3, 4, 5}) EXPECT_LT(std::abs(b1[c] - g1[c]), 1.5e-3 * epot) << "column " << c;
   // Updates: the summaries' particle_updates.
   auto updates = [](const std::string& summary) {
     const std::string s = slurp(summary);
@@ -314,11 +363,18 @@ TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
   }
 }
 
-TEST(BlockSteps, StirredPeriodicBoxStaysConsistentBetweenTreeRebuilds) {
-  // A periodic box with supersonic random velocities: particles cross the boundary
-  // between tree rebuilds (refits keep the unwrapped positions).  The run must keep every
-  // neighbour (density equal to a fresh brute-force sum), conserve momentum to the level of
-  // the time-asymmetric kicks, and dissipate kinetic energy.
+namespace {
+// The stirred box of the test below, run to t = 1 with Courant factor C; the density check
+// after 80 steps (particles just updated, against a brute-force sum).
+struct StirredRun {
+  bool crossed = false;
+  int checked = 0;
+  double worst_rho = 0.0;          // the largest relative density difference
+  double momentum_change = 0.0;    // |p(1) - p(0)| / sum m |v(0)|
+  double kin_ratio = 0.0;          // E_kin(1) / E_kin(0)
+  double t_end = 0.0;
+};
+StirredRun stirred_box(double courant) {
   Params params;
   params.set("ic.generator", std::string("uniform"));
   params.set("ic.particles", std::int64_t(1728));
@@ -326,6 +382,7 @@ TEST(BlockSteps, StirredPeriodicBoxStaysConsistentBetweenTreeRebuilds) {
   params.set("ic.pressure", 1.0);
   params.set("eos.gamma", 5.0 / 3.0);
   params.set("time.end", 1.0);
+  params.set("time.courant", courant);
   Simulation sim(params);
   InitialConditions ic = make_initial_conditions(params);
   std::mt19937_64 rng(11);
@@ -338,38 +395,58 @@ TEST(BlockSteps, StirredPeriodicBoxStaysConsistentBetweenTreeRebuilds) {
   const Energies e0 = sim.energies();
   double pscale = 0;
   for (std::size_t i = 0; i < sim.particles().size(); ++i) pscale += sim.particles().mass[i] * norm(sim.particles().vel[i]);
-  bool crossed = false;
+  StirredRun out;
   for (int s = 0; s < 80; ++s) {
     if (!sim.timeline().open) sim.begin_segment(1.0);
     sim.block_step();
     const Box& box = sim.box();
     for (const Vec3& x : sim.particles().pos)
-      for (int k = 0; k < 3; ++k) crossed = crossed || x[k] < box.lo[k] || x[k] >= box.hi[k];
+      for (int k = 0; k < 3; ++k) out.crossed = out.crossed || x[k] < box.lo[k] || x[k] >= box.hi[k];
   }
-  EXPECT_TRUE(crossed) << "no particle left the box between rebuilds: the check is idle";
   // Density of the particles just updated against brute force over minimum images.
   const Particles& p = sim.particles();
   const double zeta = sim.kernel().support();
-  int checked = 0;
-  for (std::size_t i = 0; i < p.size() && checked < 40; ++i) {
+  for (std::size_t i = 0; i < p.size() && out.checked < 40; ++i) {
     if (p.ti_end[i] != sim.timeline().ti) continue;
     double rho = 0;
     for (std::size_t j = 0; j < p.size(); ++j) {
       const double r = norm(sim.box().separation(p.pos[i], p.pos[j]));
       if (r < zeta * p.h[i]) rho += p.mass[j] * sim.kernel().w(r / p.h[i]) / (p.h[i] * p.h[i] * p.h[i]);
     }
-    EXPECT_NEAR(rho, p.rho[i], 1e-12 * rho) << i;
-    ++checked;
+    out.worst_rho = std::max(out.worst_rho, std::abs(rho - p.rho[i]) / rho);
+    ++out.checked;
   }
-  EXPECT_GT(checked, 0);
+  while (sim.timeline().open) sim.block_step();  // (energies need every particle at one time)
+  const Energies e1 = sim.energies();
+  out.momentum_change = norm(e1.momentum - e0.momentum) / pscale;
+  out.kin_ratio = e1.kin / e0.kin;
+  out.t_end = sim.time();
+  return out;
+}
+}  // namespace
+
+TEST(BlockSteps, StirredPeriodicBoxStaysConsistentBetweenTreeRebuilds) {
+  // A periodic box with supersonic random velocities: particles cross the boundary
+  // between tree rebuilds (refits keep the unwrapped positions).  The run must keep every
+  // neighbour (density equal to a fresh brute-force sum), conserve momentum to the level of
+  // the time-asymmetric kicks, and dissipate kinetic energy.
+  const StirredRun a = stirred_box(0.3), b = stirred_box(0.15);
+  EXPECT_TRUE(a.crossed) << "no particle left the box between rebuilds: the check is idle";
+  EXPECT_GT(a.checked, 0);
+  EXPECT_LT(a.worst_rho, 1e-12);
+  ASSERT_EQ(a.t_end, 1.0);
+  ASSERT_EQ(b.t_end, 1.0);
   // Block steps kick the two members of a pair at different times: momentum is conserved
-  // to the time-integration error, not to round-off (round-off with one global step).
-  Energies e1 = sim.energies();
-  if (sim.timeline().open) {  // energies need every particle at one time: finish the segment
-    while (sim.timeline().open) sim.block_step();
-    e1 = sim.energies();
-  }
-  EXPECT_LT(norm(e1.momentum - e0.momentum) / pscale, 1e-4);  // 1.2e-5 measured
-  std::printf("momentum change / sum m abs(v): %.3e\n", norm(e1.momentum - e0.momentum) / pscale);
-  EXPECT_LT(e1.kin, 0.9 * e0.kin);
+  // to the time-integration error, not to round-off (round-off with one global step), so
+  // the change must fall as the steps are shortened (at least as the first power of the
+  // step: 0.36 measured for half the Courant factor, 1.2e-5 -> 4.4e-6), and at C = 0.3
+  // stay a small fraction of sum m |v|.
+  std::printf("momentum change / sum m abs(v): %.3e (C = 0.3), %.3e (C = 0.15)\n", a.momentum_change,
+              b.momentum_change);
+  EXPECT_LT(b.momentum_change, 0.6 * a.momentum_change);
+  EXPECT_LT(a.momentum_change, 3e-5);
+  // Velocity noise on the kernel scale (lambda ~ 2h ~ 0.17, v_rms = 2) is dissipated on
+  // tau ~ lambda / v_rms ~ 0.08; even the slower decay of supersonic turbulence,
+  // E ~ E0 / (1 + t / tau) (Mac Low et al. 1998), leaves at most 0.08 E0 at t = 1.
+  EXPECT_LT(a.kin_ratio, 0.1);
 }

@@ -339,7 +339,9 @@ TEST(GravityReference, RelativeCriterionInsideARun) {
   // cancel: the median must be below tol, the worst below 10 tol.
   EXPECT_LT(err[err.size() / 2], 0.002);
   EXPECT_LT(err.back(), 0.02);
-  EXPECT_GT(err.back(), 0.0);  // it is a tree, not a direct sum
+  // A direct sum agrees with this one to round-off, ~1e-13 at N = 2000; the tree's
+  // truncation error is orders of magnitude above it (the run used the tree).
+  EXPECT_GT(err[err.size() / 2], 1e-10);
 }
 
 // ---------------------------------------------------------------- switches in a shock tube
