@@ -205,7 +205,6 @@ std::size_t Simulation::block_step() {
   dt_shortest_ = r.dt_min_step;
   ++step_;
   particle_updates_ += static_cast<std::int64_t>(r.active + r.woken);
-  if (getenv("EMDEN_DEBUG_WAKE")) fprintf(stderr, "step %lld t %.6e active %zu woken %zu\n", (long long)step_, time_, r.active, r.woken);
   return r.active + r.woken;  // (all N: every particle is synchronised at this time)
 }
 

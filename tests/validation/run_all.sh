@@ -154,6 +154,15 @@ evrard() {
       --set time.end=0.8 --set output.snapshot_interval=0.4 &&
     converges_1d "$OUT/evrard_half/energy.txt" "$OUT/evrard/energy.txt" analysis/reference/evrard_1d.txt
 }
+evrard_fixed_softening() {
+  # A fixed gravitational softening (gravity.softening = 0.02: the kernel's with h = eps, no
+  # grad-h term; the gravity time step dt = f sqrt(eps / |a_grav|)), block steps:
+  # energy to t = 1 (2.5e-4 measured at N = 5000; bound as for the adaptive softening's
+  # global step).
+  $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard_eps\"" --set ic.particles=5000 \
+    --set time.end=1.0 --set output.snapshot_interval=0.5 --set gravity.softening=0.02 &&
+    $PYTHON analysis/energy.py "$OUT/evrard_eps/energy.txt" --max-rel-error 1e-3
+}
 restart_bitwise() {
   local d="$OUT/restart"
   $EMDEN run params/sod.toml $QUIET --set output.dir="\"$d/full\"" --set ic.spacing=0.03125 \
@@ -223,6 +232,7 @@ check readme_params readme_params
 check sod sod
 check sedov sedov
 check evrard_energy evrard
+check evrard_fixed_softening evrard_fixed_softening
 check restart_bitwise restart_bitwise
 check polytrope_equilibrium polytrope_equilibrium
 check polytrope_collapse polytrope_collapse
