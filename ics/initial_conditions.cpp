@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <tuple>
 #include <cmath>
 #include <sstream>
 #include <iomanip>
@@ -193,6 +194,35 @@ void check_file_particles(const std::string& path, const InitialConditions& ic, 
       if (ids[order[k]] == ids[order[k - 1]])
         params.fail("ic.file", text("ParticleIDs", order[k], ids[order[k]],
                                     "repeats the ID of row " + std::to_string(order[k - 1])));
+  }
+  // Two particles at one position: their pair force is 0/0 (NaN at the first force
+  // evaluation).  Over every row of the file, as the IDs.
+  {
+    std::vector<Vec3> pos = p.pos;
+    std::vector<std::uint64_t> ids = p.id;
+    if (comm.size() > 1) {  // (32 bytes per particle, once)
+      std::vector<long long> counts(comm.size());
+      const long long mine = static_cast<long long>(n);
+      comm.allgatherv_bytes(&mine, std::vector<long long>(comm.size(), 1), sizeof(long long), counts.data());
+      std::size_t total = 0;
+      for (long long c : counts) total += static_cast<std::size_t>(c);
+      pos.assign(total, Vec3());
+      ids.assign(total, 0);
+      comm.allgatherv_bytes(p.pos.data(), counts, sizeof(Vec3), pos.data());
+      comm.allgatherv_bytes(p.id.data(), counts, sizeof(std::uint64_t), ids.data());
+    }
+    const std::size_t m = pos.size();
+    std::vector<std::size_t> order(m);
+    for (std::size_t i = 0; i < m; ++i) order[i] = i;
+    auto key = [&](std::size_t a) { return std::make_tuple(pos[a].x, pos[a].y, pos[a].z, a); };
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return key(a) < key(b); });
+    for (std::size_t k = 1; k < m; ++k) {
+      const Vec3 &a = pos[order[k - 1]], &b = pos[order[k]];
+      if (a.x == b.x && a.y == b.y && a.z == b.z)
+        params.fail("ic.file", text("Coordinates", order[k], ids[order[k]],
+                                    "is at the position of row " + std::to_string(order[k - 1]) + " (ParticleID " +
+                                        std::to_string(ids[order[k - 1]]) + ")"));
+    }
   }
   const double t_end = params.get_double("time.end");
   if (!std::isfinite(ic.time)) params.fail("ic.file", path + ": Header/Time is not finite");

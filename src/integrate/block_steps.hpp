@@ -67,7 +67,7 @@ struct BlockTimeline {
 
 struct BlockSettings {
   TimestepCriteria criteria;
-  int limiter_levels = 2;   // log2(time.limiter_factor); < 0: no limiter
+  int limiter_levels = 1;   // log2(time.limiter_factor); < 0: no limiter
   double dt_min = 0.0;      // a step below this is a time-step collapse
   // The tree is rebuilt (particles re-sorted along the Morton curve) once the particle
   // updates since the last rebuild reach this fraction of N; in between it is refitted

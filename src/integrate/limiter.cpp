@@ -22,7 +22,7 @@ std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double ze
   std::vector<int> absent;
 #pragma omp parallel
   {
-    std::vector<int> cand, my_absent;
+    std::vector<int> cand, longer, my_absent;
 #pragma omp for schedule(dynamic, 4)
     for (int g = 0; g < ng; ++g) {
       const TreeNode& grp = nodes[groups[g]];
@@ -39,14 +39,24 @@ std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double ze
       cand.clear();
       // (symmetric: nodes whose own support reaches the group too, so j with h_j > h_i count)
       tree.candidates(lo, hi, radius, true, cand, 1.0, &my_absent);
+      // Only a j whose bin exceeds a source's bin + levels can be lowered: the others are
+      // left out before any distance is computed (most neighbours have similar steps).
+      int bmin = std::numeric_limits<int>::max();
+      for (int i = grp.begin; i < grp.begin + grp.count; ++i)
+        if (source[i]) bmin = std::min(bmin, bin[i]);
+      longer.clear();
+      for (const int j : cand)
+        if (bin[j] > bmin + levels) longer.push_back(j);
+      if (longer.empty()) continue;
       for (int i = grp.begin; i < grp.begin + grp.count; ++i) {
         if (!source[i]) continue;
         const double ri2 = zeta * zeta * p.h[i] * p.h[i];  // (as the force loop's pairs)
-        for (const int j : cand) {
-          if (j == i) continue;
+        const int limit = bin[i] + levels;
+        for (const int j : longer) {
+          if (bin[j] <= limit || j == i) continue;
           const Vec3 dx = box.separation(p.pos[i], p.pos[j]);
           const double r2 = dot(dx, dx);
-          if (r2 < std::max(ri2, zeta * zeta * p.h[j] * p.h[j])) atomic_min(&cap[j], bin[i] + levels);
+          if (r2 < std::max(ri2, zeta * zeta * p.h[j] * p.h[j])) atomic_min(&cap[j], limit);
         }
       }
     }

@@ -646,7 +646,10 @@ void read_box(hid_t hdr, Box& box) {
   box = Box{};
   if (!h5::has_attr(hdr, "BoxSize")) return;
   const double L = h5::read_attr_double(hdr, "BoxSize");
-  if (!(L > 0)) return;
+  if (L == 0) return;  // (open boundaries)
+  if (!(L > 0) || !std::isfinite(L))
+    throw h5::Error("Header/BoxSize = " + std::to_string(L) +
+                    " : a periodic box needs a positive, finite side (0 for open boundaries)");
   box.periodic = true;
   box.lo = {0, 0, 0};
   box.hi = {L, L, L};
@@ -656,6 +659,10 @@ void read_box(hid_t hdr, Box& box) {
     if (lo.size() != 3 || hi.size() != 3) throw h5::Error("Header/BoxMin and BoxMax must hold 3 values each");
     box.lo = {lo[0], lo[1], lo[2]};
     box.hi = {hi[0], hi[1], hi[2]};
+    // (BoxSize is the box's side along x, as emden writes it for any box)
+    if (!(std::abs((hi[0] - lo[0]) - L) <= 1e-12 * L))
+      throw h5::Error("Header/BoxSize = " + std::to_string(L) + " but BoxMax - BoxMin = " +
+                      std::to_string(hi[0] - lo[0]) + " along x: the box is ambiguous");
   }
   for (int k = 0; k < 3; ++k)
     if (!(box.hi[k] > box.lo[k]) || !std::isfinite(box.hi[k] - box.lo[k]))
@@ -957,6 +964,15 @@ InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_uni
 
     for (const char* req : {"Coordinates", "Velocities", "InternalEnergy"})
       if (!h5::has_link(g, req)) throw h5::Error(std::string("missing dataset PartType0/") + req);
+    // GADGET's Flag_Entropy_ICs = 1: InternalEnergy holds the entropic function A = P / rho^gamma,
+    // not u.  Refused rather than read as u (A needs the density, known only after the first
+    // density solve, to become u).
+    if (has_header && h5::has_attr(hdr, "Flag_Entropy_ICs")) {
+      const std::vector<std::int64_t> f = h5::read_attr_i64s(hdr, "Flag_Entropy_ICs");
+      if (!f.empty() && f[0] != 0)
+        throw h5::Error("Header/Flag_Entropy_ICs = " + std::to_string(f[0]) +
+                        ": PartType0/InternalEnergy holds entropy, not u; write u there and set the flag to 0");
+    }
 
     Particles& p = ic.particles;
     std::size_t n = kAnyN;
@@ -999,6 +1015,22 @@ InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_uni
       p.mass.assign(count, m0);
     }
     if (h5::has_link(g, "ParticleIDs")) {
+      // IDs are kept as they are: floating-point IDs (truncated) and negative ones (no unsigned
+      // value) are refused, never renumbered.
+      {
+        h5::Id d(h5::check_id(H5Dopen2(g, "ParticleIDs", H5P_DEFAULT), "cannot open dataset PartType0/ParticleIDs"));
+        h5::Id t(h5::check_id(H5Dget_type(d), "cannot read the type of PartType0/ParticleIDs"));
+        if (H5Tget_class(t) != H5T_INTEGER)
+          throw h5::Error("PartType0/ParticleIDs is not an integer dataset: IDs must be integers");
+        if (H5Tget_sign(t) == H5T_SGN_2) {
+          std::vector<std::int64_t> sid;
+          read_col(g, "PartType0", "ParticleIDs", n, H5T_NATIVE_INT64, sid, rows);
+          for (std::size_t i = 0; i < sid.size(); ++i)
+            if (sid[i] < 0)
+              throw h5::Error("PartType0/ParticleIDs row " + std::to_string(first + i) + " is negative (" +
+                              std::to_string(sid[i]) + "): IDs must be non-negative");
+        }
+      }
       read_col(g, "PartType0", "ParticleIDs", n, H5T_NATIVE_UINT64, p.id, rows);
     } else {
       for (std::size_t i = 0; i < count; ++i) p.id[i] = first + i + 1;

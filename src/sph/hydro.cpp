@@ -875,6 +875,10 @@ void Hydro::update_viscosity_switch(Particles& p, double dt_global, const Active
       // at which the flow becomes convergent, A = xi max(-d(div v)/dt, 0), limited in shear
       // flows by xi = (div v)^2 / ((div v)^2 + |curl v|^2) (a Balsara-type weight in place of
       // their R-weighted estimate).  alpha jumps up to alpha_loc and decays on tau = h/(l v_sig).
+      // The signal speed is the particle's own sound speed (Cullen & Dehnen write the largest
+      // signal speed among the neighbours; c_i keeps the switch a function of the particle
+      // alone, and a neighbour's shock raises alpha through A).  d(div v)/dt is over the
+      // particle's own step (block steps: act->dt).
       #pragma omp parallel for schedule(static)
       for (std::size_t i = 0; i < n; ++i) {
         if (act && !act->active[i]) continue;

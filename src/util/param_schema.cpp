@@ -65,7 +65,7 @@ const std::vector<ParamSpec>& param_schema() {
       {"time.dt_min", T::Float, "1e-12", "code time", "a step below this aborts the run (time step collapse)", {}, 0, 1e300},
       {"time.max_steps", T::Int, "0", "-", "stop after this many steps (0: no limit)", {}, 0, 1e18},
       {"time.individual_steps", T::Bool, "true", "", "hierarchical power-of-two block time steps on an integer time line (each particle its own step); false: one global step for all particles"},
-      {"time.limiter_factor", T::Float, "4.0", "-", "block steps: no step longer than this factor times the shortest neighbour's, and neighbours with longer steps are woken up (Saitoh & Makino 2009); rounded down to a power of two, 0: off", {}, 0, 1e6},
+      {"time.limiter_factor", T::Float, "2.0", "-", "block steps: no step longer than this factor times any neighbour's new or current step; neighbours in the middle of longer steps are woken up at once (Saitoh & Makino 2009; Durier & Dalla Vecchia 2012); rounded down to a power of two, 0: off", {}, 0, 1e6},
 
       // ---------------------------------------------------------------- output
       {"output.dir", T::String, "\"runs/out\"", "", "folder for every file the run writes (created if missing)"},

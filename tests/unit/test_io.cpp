@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iterator>
 #include <limits>
@@ -18,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "ics/initial_conditions.hpp"
 #include "io/hdf5_util.hpp"
 #include "io/snapshot.hpp"
 #include "util/params.hpp"
@@ -273,6 +275,8 @@ struct H5Writer {
 struct MinimalGadget {
   std::size_t n = 10;
   double mass0 = 0.5;  // MassTable[0]
+  double box_size = 4.0;
+  std::function<void(H5Writer&)> extra;  // more attributes or datasets
   std::vector<float> pos, vel, u;
   MinimalGadget() {
     for (std::size_t i = 0; i < 3 * n; ++i) {
@@ -292,7 +296,7 @@ struct MinimalGadget {
     w.attr("Header", "NumPart_Total_HighWord", H5T_NATIVE_UINT, std::vector<unsigned>(6, 0));
     w.attr("Header", "MassTable", H5T_NATIVE_DOUBLE, std::vector<double>{mass0, 0, 0, 0, 0, 0});
     w.attr("Header", "Time", H5T_NATIVE_DOUBLE, std::vector<double>{1.25}, true);
-    w.attr("Header", "BoxSize", H5T_NATIVE_DOUBLE, std::vector<double>{4.0}, true);
+    w.attr("Header", "BoxSize", H5T_NATIVE_DOUBLE, std::vector<double>{box_size}, true);
     w.attr("Header", "NumFilesPerSnapshot", H5T_NATIVE_INT, std::vector<int>{1}, true);
     w.group("PartType0");
     if (coord_dims.empty()) coord_dims = {n, 3};
@@ -306,6 +310,7 @@ struct MinimalGadget {
                   std::vector<float>(3 * static_cast<std::size_t>(n_type1), 1.0f),
                   {static_cast<hsize_t>(n_type1), 3});
     }
+    if (extra) extra(w);
   }
 };
 
@@ -684,6 +689,80 @@ TEST(IOGadgetFile, MissingDatasetsAndWrongShapesAreRefused) {
     w.group("Header");
   }
   expect_input_error([&] { read_initial_conditions(e); }, e, "PartType0");
+}
+
+TEST(IOGadgetFile, HeadersAndIDsThatWouldChangeThePhysicsAreRefused) {
+  // Each would otherwise run without a word with other physics or lose the particles'
+  // identities: entropy read as u, a broken periodic box taken as open boundaries or
+  // overridden by BoxMax, negative IDs renumbered, float IDs truncated.
+  TempDir tmp;
+  auto refused = [&](const std::string& name, MinimalGadget g, const std::string& what) {
+    const std::string path = tmp.file(name);
+    g.write(path);
+    expect_input_error([&] { read_initial_conditions(path); }, path, what);
+  };
+  MinimalGadget entropy;
+  entropy.extra = [](H5Writer& w) { w.attr("Header", "Flag_Entropy_ICs", H5T_NATIVE_INT, std::vector<int>{1}, true); };
+  refused("entropy.hdf5", entropy, "Flag_Entropy_ICs");
+  for (const double L : {-1.0, std::nan("")}) {
+    MinimalGadget box;
+    box.box_size = L;
+    refused("box.hdf5", box, "BoxSize");
+  }
+  MinimalGadget disagree;
+  disagree.extra = [](H5Writer& w) {
+    w.attr("Header", "BoxMin", H5T_NATIVE_DOUBLE, std::vector<double>{0, 0, 0});
+    w.attr("Header", "BoxMax", H5T_NATIVE_DOUBLE, std::vector<double>{5, 5, 5});
+  };
+  refused("disagree.hdf5", disagree, "BoxSize");
+  MinimalGadget negative;
+  negative.extra = [&](H5Writer& w) {
+    std::vector<std::int64_t> ids(negative.n);
+    for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<std::int64_t>(i) - 3;
+    w.dataset("PartType0/ParticleIDs", H5T_NATIVE_INT64, ids, {negative.n});
+  };
+  refused("negative_ids.hdf5", negative, "negative");
+  MinimalGadget floats;
+  floats.extra = [&](H5Writer& w) {
+    w.dataset("PartType0/ParticleIDs", H5T_NATIVE_DOUBLE, std::vector<double>(floats.n, 7.5), {floats.n});
+  };
+  refused("float_ids.hdf5", floats, "integer");
+  // Still read: a flag of 0, open boundaries (BoxSize 0), signed IDs that are all >= 0.
+  MinimalGadget fine;
+  fine.box_size = 0.0;
+  fine.extra = [&](H5Writer& w) {
+    w.attr("Header", "Flag_Entropy_ICs", H5T_NATIVE_INT, std::vector<int>{0}, true);
+    std::vector<std::int64_t> ids(fine.n);
+    for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<std::int64_t>(40 + i);
+    w.dataset("PartType0/ParticleIDs", H5T_NATIVE_INT64, ids, {fine.n});
+  };
+  const std::string ok = tmp.file("fine.hdf5");
+  fine.write(ok);
+  const InitialConditions ic = read_initial_conditions(ok);
+  EXPECT_FALSE(ic.box.periodic);
+  for (std::size_t i = 0; i < fine.n; ++i) EXPECT_EQ(ic.particles.id[i], 40 + i);
+}
+
+TEST(IOGadgetFile, TwoParticlesAtOnePositionAreRefusedNamingBoth) {
+  // Their pair force would be 0/0 at the first force evaluation.
+  TempDir tmp;
+  MinimalGadget g;
+  for (int k = 0; k < 3; ++k) g.pos[3 * 7 + k] = g.pos[3 * 2 + k];
+  g.box_size = 0.0;
+  const std::string path = tmp.file("twins.hdf5");
+  g.write(path);
+  Params params;
+  params.set("ic.generator", std::string("file"));
+  params.set("ic.file", path);
+  params.set("time.end", 2.0);
+  try {
+    make_initial_conditions(params);
+    ADD_FAILURE() << "two particles at one position accepted";
+  } catch (const InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("Coordinates row 7 (ParticleID 8) is at the position of row 2 (ParticleID 3)"), std::string::npos)
+        << msg;
+  }
 }
 
 TEST(IOInputFile, NonHdf5MissingAndDirectoryAreInputErrors) {
