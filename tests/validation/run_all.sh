@@ -113,9 +113,10 @@ print("peak_density_deficit: 16^3 %.4f  32^3 %.4f  ratio %.3f (bound 0.841)  %s"
       % (dc, df, df / dc, "ok" if ok else "FAIL"))
 sys.exit(0 if ok else 1)
 PY
-    # Block time steps (the default): 1.2e-3 measured (the long steps of the cold gas and the
-    # limiter's 4x contrast; 5e-4 with one global step; without the limiter 0.6).
-    $PYTHON analysis/energy.py "$OUT/sedov/energy.txt" --max-rel-error 2e-3
+    # Block time steps (the default, limiter factor 2): 6.8e-4 measured (1.2e-3 with the
+    # factor 4: the blast's onset, where neighbours' steps 4x apart miss each other's change;
+    # 5e-4 with one global step; without the limiter 0.6).
+    $PYTHON analysis/energy.py "$OUT/sedov/energy.txt" --max-rel-error 1e-3
 }
 # converges_1d COARSE_ENERGY FINE_ENERGY REFERENCE: with twice the particles, the largest
 # difference from the independent 1D solution at t = 0.5 and 0.8 must fall at least as
@@ -135,9 +136,9 @@ print('1D difference: N/2 %.4f  N %.4f  ratio %.3f (bound 0.891)  %s' % (c, f, f
 sys.exit(0 if ok else 1)"
 }
 evrard() {
-  # Energy: block time steps (the default) 1.6e-3 measured at this N with the file's step
-  # factors C = 0.6, f = 0.06 (1.4e-3 with C = 0.3, f = 0.25; each particle on its own
-  # criteria: the envelope's long steps); the global step, with every particle on the core's
+  # Energy: block time steps (the default) 1.1e-3 measured at this N to t = 1 with the file's
+  # step factors C = 0.6, f = 0.06 (each particle on its own criteria; evrard_energy_t3 holds
+  # N = 1e4 to 1e-3 over the whole run); the global step, with every particle on the core's
   # step, 3.7e-4 (1e-4 with the old factors), held to 1e-3 as before block steps.
   $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard\"" --set ic.particles=5000 \
     --set time.end=1.0 --set output.snapshot_interval=0.2 &&
@@ -153,6 +154,13 @@ evrard() {
     $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard_half\"" --set ic.particles=2500 \
       --set time.end=0.8 --set output.snapshot_interval=0.4 &&
     converges_1d "$OUT/evrard_half/energy.txt" "$OUT/evrard/energy.txt" analysis/reference/evrard_1d.txt
+}
+evrard_energy_t3() {
+  # The whole collapse, bounce and re-expansion (N = 1e4 to t = 3, params/evrard.toml as it
+  # is): block steps with the defaults conserve energy to 1e-3 (7.2e-4 measured; 2.0e-3
+  # with the limiter factor 4, whose neighbours on steps 4x apart miss the bounce).
+  $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard_t3\"" --set ic.particles=10000 &&
+    $PYTHON analysis/energy.py "$OUT/evrard_t3/energy.txt" --max-rel-error 1e-3
 }
 evrard_fixed_softening() {
   # A fixed gravitational softening (gravity.softening = 0.02: the kernel's with h = eps, no
@@ -233,6 +241,7 @@ check sod sod
 check sedov sedov
 check evrard_energy evrard
 check evrard_fixed_softening evrard_fixed_softening
+check evrard_energy_t3 evrard_energy_t3
 check restart_bitwise restart_bitwise
 check polytrope_equilibrium polytrope_equilibrium
 check polytrope_collapse polytrope_collapse
