@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <tuple>
 #include <cmath>
 #include <sstream>
@@ -167,13 +168,13 @@ void check_file_particles(const std::string& path, const InitialConditions& ic, 
   }
   bad = comm.first_message(bad);
   if (!bad.empty()) params.fail("ic.file", bad);
-  // Duplicate IDs (a file whose IDs are all nonzero keeps them): over every row of the file.
-  int any_zero = std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id == 0; }) ? 1 : 0;
+  // Duplicate IDs (a file keeps its IDs unless every one is 0): over every row of the file.
+  bool all_zero = false;
   {
-    std::int64_t z = any_zero;
-    any_zero = comm.max(z) != 0;
+    std::int64_t nonzero = std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id != 0; }) ? 1 : 0;
+    all_zero = comm.max(nonzero) == 0;
   }
-  if (!any_zero) {
+  if (!all_zero) {
     std::vector<std::uint64_t> ids = p.id;
     if (comm.size() > 1) {  // (8 bytes per particle, once)
       std::vector<long long> counts(comm.size());
@@ -320,10 +321,21 @@ InitialConditions make_initial_conditions(const Params& params) {
   std::int64_t alpha_set = std::all_of(p.alpha.begin(), p.alpha.end(), [](double a) { return a == 0.0; }) ? 0 : 1;
   if (comm.max(alpha_set) == 0) std::fill(p.alpha.begin(), p.alpha.end(), params.get_double("viscosity.alpha"));
 
-  // IDs: 1..N unless every particle already has a nonzero one.
-  std::int64_t zero_id = std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id == 0; }) ? 1 : 0;
-  if (comm.max(zero_id) != 0)
-    for (std::size_t i = 0; i < n; ++i) p.id[i] = ic.first + i + 1;
+  // IDs: a generator's 1..N unless it set every one (nonzero); a file's as they are (0
+  // included), unless every one is 0 (a placeholder): then 1..N, said on stderr.
+  if (gen == "file") {
+    std::int64_t nonzero = std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id != 0; }) ? 1 : 0;
+    if (comm.max(nonzero) == 0) {
+      if (Comm::world().rank() == 0)
+        std::fprintf(stderr, "emden: %s: every ParticleID is 0: the particles are numbered 1..N\n",
+                     params.get_string("ic.file").c_str());
+      for (std::size_t i = 0; i < n; ++i) p.id[i] = ic.first + i + 1;
+    }
+  } else {
+    std::int64_t zero_id = std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id == 0; }) ? 1 : 0;
+    if (comm.max(zero_id) != 0)
+      for (std::size_t i = 0; i < n; ++i) p.id[i] = ic.first + i + 1;
+  }
 
   std::string bad_mass;
   for (std::size_t i = 0; i < n && bad_mass.empty(); ++i)

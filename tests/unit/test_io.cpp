@@ -743,6 +743,29 @@ TEST(IOGadgetFile, HeadersAndIDsThatWouldChangeThePhysicsAreRefused) {
   for (std::size_t i = 0; i < fine.n; ++i) EXPECT_EQ(ic.particles.id[i], 40 + i);
 }
 
+TEST(IOGadgetFile, AFilesIdsAreKeptZeroIncludedUnlessAllAreZero) {
+  // IDs 0..N-1 (GADGET allows 0) are the particles' identities: kept, not renumbered; a
+  // file whose IDs are all 0 (placeholders) is numbered 1..N.
+  TempDir tmp;
+  auto ids_after = [&](const std::string& name, const std::vector<std::uint64_t>& ids) {
+    MinimalGadget g;
+    g.box_size = 0.0;
+    g.extra = [&](H5Writer& w) { w.dataset("PartType0/ParticleIDs", H5T_NATIVE_UINT64, ids, {g.n}); };
+    const std::string path = tmp.file(name);
+    g.write(path);
+    Params params;
+    params.set("ic.generator", std::string("file"));
+    params.set("ic.file", path);
+    params.set("time.end", 2.0);
+    InitialConditions ic = make_initial_conditions(params);
+    return ic.particles.id;
+  };
+  std::vector<std::uint64_t> from0(10), zeros(10, 0), expect(10);
+  for (std::size_t i = 0; i < 10; ++i) from0[i] = i, expect[i] = i + 1;
+  EXPECT_EQ(ids_after("from0.hdf5", from0), from0);
+  EXPECT_EQ(ids_after("zeros.hdf5", zeros), expect);
+}
+
 TEST(IOGadgetFile, TwoParticlesAtOnePositionAreRefusedNamingBoth) {
   // Their pair force would be 0/0 at the first force evaluation.
   TempDir tmp;
