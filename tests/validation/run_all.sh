@@ -209,8 +209,9 @@ polytrope_collapse() {
   # N = 5000 pressure-depleted collapse through the bounce (t = 1.2): energy conserved.
   $EMDEN run params/polytrope_collapse.toml $QUIET --set output.dir="\"$OUT/poly_col\"" \
     --set ic.particles=5000 --set time.end=1.2 --set output.snapshot_interval=0.4 &&
-    # Block time steps: 1.8e-3 measured with the file's step factors C = 0.6, f = 0.06 (2.0e-3
-    # with C = 0.3, f = 0.25; the global step then: 2.9e-4, bound 2e-3 before block steps).
+    # Block time steps: 9.8e-4 measured with the file's step factors C = 0.6, f = 0.06 and the
+    # limiter factor 2 (1.8e-3 with the factor 4; the global step: 2.9e-4, bound 2e-3 before
+    # block steps).
     $PYTHON analysis/energy.py "$OUT/poly_col/energy.txt" --max-rel-error 4e-3 &&
     # Against the 1D Lagrangian solution: convergence with N (converges_1d, above) is the test;
     # 0.08 of |E_pot| only guards against gross errors (measured 4.7e-2 at t = 0.5 and
