@@ -560,6 +560,15 @@ void Simulation::write_energy_row() {
   for (double a : p_.alpha) alpha_max = std::max(alpha_max, a);
   domain_.comm().allreduce_max(&alpha_max, 1);
   const double rel = relative_energy_error(e);
+  // Once, where the error first passes kEnergyWarning (a restart that had passed it already
+  // does not warn again): the run goes on, but its steps are too long for the problem.
+  if (std::abs(rel) > kEnergyWarning && !(e_rel_max_ > kEnergyWarning))
+    on_root(domain_.comm(), [&] {
+      std::fprintf(stderr,
+                   "emden: warning: at t = %.6g the energy error |dE/E| = %.3g exceeds %.3g: the steps are too long "
+                   "for this problem (lower time.courant or time.force_factor)\n",
+                   time_, std::abs(rel), kEnergyWarning);
+    });
   e_rel_max_ = std::max(e_rel_max_, std::abs(rel));
   std::ostringstream out;
   out << std::setprecision(16) << time_ << " " << step_ << " " << std::setprecision(10) << dt_prev_ << " "
@@ -628,6 +637,8 @@ void Simulation::write_summary_file(double wall_s, const Energies& e, const doub
         << "  \"individual_steps\": " << (individual_ ? "true" : "false") << ",\n"
         << "  \"energy_rel_error_final\": " << num(relative_energy_error(e)) << ",\n"
         << "  \"energy_rel_error_max\": " << num(e_rel_max_) << ",\n"
+        << "  \"energy_warning\": " << (e_rel_max_ > kEnergyWarning ? "true" : "false") << ",\n"
+        << "  \"energy_warning_threshold\": " << num(kEnergyWarning) << ",\n"
         << "  \"run_id\": \"" << run_id_ << "\",\n"
         << "  \"phases\": {";
     bool first = true;

@@ -57,6 +57,10 @@ class Simulation {
   // Throws RunFailure / InputError.
   int run();
 
+  // |dE/E| above which the run warns once on stderr (and summary.json's energy_warning is
+  // true): ten times the validation runs' worst block-step error.
+  static constexpr double kEnergyWarning = 1e-2;
+
   // Keys that may differ between a restart file and the parameters that continue it.
   static const std::vector<std::string>& restart_changeable_keys();
 

@@ -216,3 +216,31 @@ TEST_F(CLI, KernelWiderThanHalfThePeriodicBoxExits1WithMessage) {
   EXPECT_NE(r.err.find("half the periodic box"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("particle "), std::string::npos) << r.err;
 }
+
+TEST_F(CLI, AnEnergyErrorAboveOnePercentWarnsOnceAndIsRecorded) {
+  // The Evrard collapse in two steps of 0.3 (time.courant = 10, the largest the range
+  // check allows, and time.force_factor = 2): |dE/E| ~ 0.3.  The run ends
+  // (exit 0), warns once on stderr naming the time, and summary.json says so; the same
+  // problem with its own step factors does not warn.
+  const std::string common = "run params/evrard.toml --set ic.particles=1000 --set time.end=0.6 "
+                             "--set output.snapshot_interval=0.3 --set output.progress_interval=1e9 ";
+  const Result bad = run(common + "--set time.courant=10 --set time.force_factor=2 --set output.dir='\"" + dir_ +
+                         "/bad\"'");
+  EXPECT_EQ(bad.status, 0) << bad.err;
+  std::size_t count = 0;
+  for (std::size_t at = bad.err.find("emden: warning: "); at != std::string::npos;
+       at = bad.err.find("emden: warning: ", at + 1))
+    ++count;
+  EXPECT_EQ(count, 1u) << bad.err;
+  EXPECT_NE(bad.err.find("exceeds 0.01"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("time.courant"), std::string::npos) << bad.err;
+  std::stringstream s1;
+  s1 << std::ifstream(dir_ + "/bad/summary.json").rdbuf();
+  EXPECT_NE(s1.str().find("\"energy_warning\": true"), std::string::npos) << s1.str();
+  const Result good = run(common + "--set output.dir='\"" + dir_ + "/good\"'");
+  EXPECT_EQ(good.status, 0) << good.err;
+  EXPECT_EQ(good.err.find("warning"), std::string::npos) << good.err;
+  std::stringstream s2;
+  s2 << std::ifstream(dir_ + "/good/summary.json").rdbuf();
+  EXPECT_NE(s2.str().find("\"energy_warning\": false"), std::string::npos) << s2.str();
+}
