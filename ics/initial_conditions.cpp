@@ -151,6 +151,7 @@ void check_file_particles(const std::string& path, const InitialConditions& ic, 
   };
   auto finite3 = [](const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
   const bool ideal = params.get_string("eos.type") == "ideal";
+  const double alpha_max = std::max(params.get_double("viscosity.alpha_max"), params.get_double("viscosity.alpha"));
   std::string bad;
   for (std::size_t i = 0; i < n && bad.empty(); ++i) {
     auto fail = [&](const char* dataset, const std::string& what) {
@@ -165,7 +166,13 @@ void check_file_particles(const std::string& path, const InitialConditions& ic, 
       fail("InternalEnergy", std::string("is ") + (p.u[i] < 0 ? "negative" : "zero (an ideal gas needs u > 0)"));
     if (!std::isfinite(p.h[i])) fail("SmoothingLength", "is not finite");
     if (!std::isfinite(p.alpha[i])) fail("ViscosityAlpha", "is not finite");
+    if (p.alpha[i] < 0 || p.alpha[i] > alpha_max) {
+      std::ostringstream what;
+      what << "= " << p.alpha[i] << " is outside [0, viscosity.alpha_max = " << alpha_max << "]";
+      fail("ViscosityAlpha", what.str());
+    }
   }
+  if (bad.empty() && !ic.unread_defect.empty()) bad = path + ": " + ic.unread_defect;
   bad = comm.first_message(bad);
   if (!bad.empty()) params.fail("ic.file", bad);
   // Duplicate IDs (a file keeps its IDs unless every one is 0): over every row of the file.

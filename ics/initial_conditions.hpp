@@ -1,6 +1,8 @@
 // Initial conditions: the particle state at t = 0 and the domain it lives in.
 #pragma once
 
+#include <string>
+
 #include "sph/particles.hpp"
 #include "util/box.hpp"
 #include "util/params.hpp"
@@ -26,6 +28,9 @@ struct InitialConditions {
   // MPI (an IC file read in slices): the particles are rows [first, first + size) of total,
   // this rank's share in rank order; total = 0: every particle.
   std::size_t total = 0, first = 0;
+  // A file: the first non-finite value of a dataset the run does not read (Density,
+  // Acceleration, ...), "" if none; make_initial_conditions refuses the file for it.
+  std::string unread_defect;
 };
 
 // Dispatches on ic.generator: "file" reads ic.file, otherwise the named generator.

@@ -1045,6 +1045,37 @@ InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_uni
       if (zeta > 0 && std::isfinite(zeta))
         for (std::size_t i = 0; i < count; ++i) p.h[i] = hsml[i] / zeta;
     }
+    // Datasets of other codes' (and emden's) snapshots that the run recomputes: not kept, but
+    // a non-finite value there says the file is broken (InitialConditions::unread_defect).
+    for (const char* name : {"Density", "Pressure", "Acceleration", "Potential"}) {
+      if (!ic.unread_defect.empty()) break;
+      if (!h5::has_link(g, name)) continue;
+      h5::Id d(h5::check_id(H5Dopen2(g, name, H5P_DEFAULT), std::string("cannot open dataset PartType0/") + name));
+      const std::vector<hsize_t> dims = h5::dataset_shape(d);
+      const int cols = dims.size() == 2 ? static_cast<int>(dims[1]) : 1;
+      std::vector<double> v;
+      std::size_t nn = n;
+      read_array(g, "PartType0", name, nn, cols, H5T_NATIVE_DOUBLE,
+                 [&](std::size_t m) -> void* { v.assign(m * static_cast<std::size_t>(cols), 0.0); return v.data(); },
+                 rows);
+      for (std::size_t k = 0; k < v.size(); ++k)
+        if (!std::isfinite(v[k])) {
+          ic.unread_defect = std::string("PartType0/") + name + " row " + std::to_string(first + k / cols) +
+                             " is not finite";
+          break;
+        }
+    }
+    if (h5::has_link(g, "Masses") && has_header && h5::has_attr(hdr, "MassTable")) {
+      // (GADGET: a nonzero MassTable[0] means the masses are not stored; both, disagreeing,
+      // leave the mass ambiguous)
+      const std::vector<double> mt = h5::read_attr_doubles(hdr, "MassTable");
+      const double m0 = mt.empty() ? 0.0 : mt[0];
+      if (m0 != 0)
+        for (std::size_t i = 0; i < count; ++i)
+          if (p.mass[i] != m0)
+            throw h5::Error("Header/MassTable[0] = " + std::to_string(m0) + " but PartType0/Masses row " +
+                            std::to_string(first + i) + " = " + std::to_string(p.mass[i]) + ": the mass is ambiguous");
+    }
     // A snapshot carries the viscosity switch's alpha, so a run continued from one keeps
     // it; other files leave it to viscosity.alpha (make_initial_conditions).
     if (h5::has_link(g, "ViscosityAlpha"))
@@ -1162,6 +1193,7 @@ InitialConditions read_ic_impl(const std::string& path, const RunUnits* run_unit
     ic.particles.resize(ic.particles.pos.size());
   } else if (comm.size() > 1) {
     gather_ic_slices(ic.particles, n, comm);
+    ic.unread_defect = comm.first_message(ic.unread_defect);  // (the whole file's, on every rank)
   }
   return ic;
 }

@@ -727,6 +727,36 @@ TEST(IOGadgetFile, HeadersAndIDsThatWouldChangeThePhysicsAreRefused) {
     w.dataset("PartType0/ParticleIDs", H5T_NATIVE_DOUBLE, std::vector<double>(floats.n, 7.5), {floats.n});
   };
   refused("float_ids.hdf5", floats, "integer");
+  // (datasets the run does not keep: refused by make_initial_conditions, as NaN in the others)
+  auto refused_for_a_run = [&](const std::string& name, MinimalGadget g, const std::string& what) {
+    const std::string path = tmp.file(name);
+    g.box_size = 0.0;
+    g.write(path);
+    Params params;
+    params.set("ic.generator", std::string("file"));
+    params.set("ic.file", path);
+    params.set("time.end", 2.0);
+    expect_input_error([&] { make_initial_conditions(params); }, path, what);
+  };
+  MinimalGadget nan_density;
+  nan_density.extra = [&](H5Writer& w) {
+    std::vector<double> rho(nan_density.n, 1.0);
+    rho[4] = std::nan("");
+    w.dataset("PartType0/Density", H5T_NATIVE_DOUBLE, rho, {nan_density.n});
+  };
+  refused_for_a_run("nan_density.hdf5", nan_density, "PartType0/Density row 4 is not finite");
+  MinimalGadget nan_acc;
+  nan_acc.extra = [&](H5Writer& w) {
+    std::vector<double> a(3 * nan_acc.n, 0.0);
+    a[3 * 6 + 2] = std::numeric_limits<double>::infinity();
+    w.dataset("PartType0/Acceleration", H5T_NATIVE_DOUBLE, a, {nan_acc.n, 3});
+  };
+  refused_for_a_run("nan_acc.hdf5", nan_acc, "PartType0/Acceleration row 6 is not finite");
+  MinimalGadget two_masses;  // MassTable[0] = 0.5 and a Masses dataset that says otherwise
+  two_masses.extra = [&](H5Writer& w) {
+    w.dataset("PartType0/Masses", H5T_NATIVE_DOUBLE, std::vector<double>(two_masses.n, 0.7), {two_masses.n});
+  };
+  refused("two_masses.hdf5", two_masses, "MassTable");
   // Still read: a flag of 0, open boundaries (BoxSize 0), signed IDs that are all >= 0.
   MinimalGadget fine;
   fine.box_size = 0.0;
@@ -764,6 +794,32 @@ TEST(IOGadgetFile, AFilesIdsAreKeptZeroIncludedUnlessAllAreZero) {
   for (std::size_t i = 0; i < 10; ++i) from0[i] = i, expect[i] = i + 1;
   EXPECT_EQ(ids_after("from0.hdf5", from0), from0);
   EXPECT_EQ(ids_after("zeros.hdf5", zeros), expect);
+}
+
+TEST(IOGadgetFile, ViscosityAlphaOutsideItsRangeIsRefused) {
+  // alpha = 1e10 would run (and fail later with a negative u): refused on input.
+  TempDir tmp;
+  MinimalGadget g;
+  g.box_size = 0.0;
+  g.extra = [&](H5Writer& w) {
+    std::vector<double> a(g.n, 0.5);
+    a[3] = 1e10;
+    w.dataset("PartType0/ViscosityAlpha", H5T_NATIVE_DOUBLE, a, {g.n});
+  };
+  const std::string path = tmp.file("alpha.hdf5");
+  g.write(path);
+  Params params;
+  params.set("ic.generator", std::string("file"));
+  params.set("ic.file", path);
+  params.set("time.end", 2.0);
+  try {
+    make_initial_conditions(params);
+    ADD_FAILURE() << "alpha = 1e10 accepted";
+  } catch (const InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("ViscosityAlpha row 3"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("viscosity.alpha_max"), std::string::npos) << msg;
+  }
 }
 
 TEST(IOGadgetFile, TwoParticlesAtOnePositionAreRefusedNamingBoth) {
