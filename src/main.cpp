@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,7 @@ namespace {
 const char* kUsage =
     "usage:\n"
     "  emden run PARAMS.toml [--set KEY=VALUE]... [--restart FILE] [--overwrite]\n"
+    "  emden run --restart FILE [--set KEY=VALUE]...   (the run's parameters from FILE)\n"
     "  emden ic PARAMS.toml -o FILE.hdf5 [--set KEY=VALUE]...\n"
     "  emden --list-params      every parameter with its default, unit and meaning (markdown)\n"
     "  emden --help | --version    (emden run --help, emden ic --help: one command's usage)\n"
@@ -36,12 +38,15 @@ const char* kUsage =
 
 const char* kRunUsage =
     "usage: emden run PARAMS.toml [--set KEY=VALUE]... [--restart FILE] [--overwrite]\n"
+    "       emden run --restart FILE [--set KEY=VALUE]...\n"
     "\n"
     "Runs the problem PARAMS.toml describes, writing snapshots, energy.txt, summary.json and\n"
     "restart files into output.dir.\n"
     "  --set KEY=VALUE   override one parameter (TOML value), e.g. --set time.end=0.5; repeatable\n"
-    "  --restart FILE    continue from a restart file; writes into FILE's folder unless\n"
-    "                    --set output.dir is given; the physics parameters must match the file's\n"
+    "  --restart FILE    continue from a restart file, with its parameters when no PARAMS.toml\n"
+    "                    is given; writes into FILE's folder unless --set output.dir is given;\n"
+    "                    the physics parameters must match the file's (the ic.* keys are the\n"
+    "                    file's); e.g. --set time.end=2 to run on\n"
     "  --overwrite       replace another run's files in output.dir (= --set output.overwrite=true)\n"
     "Exit status: 0 done, 1 run failed, 2 bad input, 128+N after signal N.\n";
 
@@ -79,7 +84,9 @@ Cli parse_cli(int argc, char** argv) {
     else if (c.params_file.empty()) c.params_file = a;
     else throw emden::InputError("unexpected argument '" + a + "'");
   }
-  if (c.params_file.empty() && !c.help) throw emden::InputError("'" + c.command + "' needs a parameter file");
+  // (`run --restart FILE` alone: the file holds the run's parameters)
+  if (c.params_file.empty() && !c.help && !(c.command == "run" && !c.restart.empty()))
+    throw emden::InputError("'" + c.command + "' needs a parameter file (or, to continue a run, --restart FILE)");
   return c;
 }
 
@@ -169,7 +176,27 @@ int run_main(int argc, char** argv) {
     }
     // Until the run loop starts, SIGINT/SIGTERM/SIGHUP stop at once (nothing to save yet).
     emden::install_signal_handlers();
-    const emden::Params params = emden::Params::load(cli.params_file, cli.overrides);
+    emden::Params params = cli.params_file.empty()
+                               ? emden::Params::from_literals(cli.restart,
+                                                              emden::read_restart_parameters(cli.restart),
+                                                              cli.overrides)
+                               : emden::Params::load(cli.params_file, cli.overrides);
+    if (cli.command == "run" && !cli.restart.empty() && !cli.params_file.empty()) {
+      // The initial-condition keys say how the run began: a restart keeps the file's (a
+      // parameter file that started it with --set ic.particles=... needs no --set again).
+      std::map<std::string, std::string> now;
+      for (const auto& [k, v] : params.resolved()) now[k] = v;
+      std::string kept;
+      for (const auto& [key, literal] : emden::read_restart_parameters(cli.restart)) {
+        if (key.rfind("ic.", 0) != 0 || !emden::find_param_spec(key)) continue;
+        const auto it = now.find(key);
+        if (it == now.end() || it->second == literal) continue;
+        kept += (kept.empty() ? "" : ", ") + key + " = " + literal + " (not " + it->second + ")";
+        params.set_literal(key, literal, cli.restart);
+      }
+      if (!kept.empty() && emden::Comm::world().rank() == 0)
+        std::fprintf(stderr, "emden: restart: the initial conditions' keys are the file's: %s\n", kept.c_str());
+    }
 
     if (cli.command == "ic") {
       if (cli.output.empty()) throw emden::InputError("'ic' needs -o FILE.hdf5");

@@ -840,8 +840,11 @@ int Simulation::run() {
       if (last_checkpoint_step_ != step_) write_checkpoint();
       write_summary(seconds_since(wall_start_));
       on_root(domain_.comm(), [&] { energy_log_.close(); });
-      std::fprintf(stderr, "emden: signal %d at step %lld, time %.6g: checkpoint %s written, stopping\n", sig,
-                   static_cast<long long>(step_), time_, numbered(out_dir_, "restart", checkpoint_index_ - 1).c_str());
+      const std::string ck = numbered(out_dir_, "restart", checkpoint_index_ - 1);
+      std::fprintf(stderr,
+                   "emden: signal %d at step %lld, time %.6g: checkpoint %s written, stopping; continue with: "
+                   "emden run --restart %s\n",
+                   sig, static_cast<long long>(step_), time_, ck.c_str(), ck.c_str());
       return 128 + sig;
     }
   }

@@ -1215,6 +1215,26 @@ void write_restart(const std::string& path, const Particles& p, const SnapshotMe
   }, w, bytes);
 }
 
+std::vector<std::pair<std::string, std::string>> read_restart_parameters(const std::string& path, const Comm& comm) {
+  std::vector<std::pair<std::string, std::string>> out;
+  read_on_every_rank<InputError>(comm, [&] {
+    h5::Id file = open_input(path);
+    try {
+      if (!h5::is_group(file, "Restart")) throw h5::Error("not a restart file (no Restart group)");
+      if (!h5::is_group(file, "Parameters")) throw h5::Error("no Parameters group");
+      h5::Id g = h5::open_group(file, "Parameters");
+      for (const h5::AttrInfo& a : h5::list_attrs(g)) {
+        bool ok = false;
+        std::string lit = attr_literal(g, a, ok);
+        if (ok) out.emplace_back(a.name, std::move(lit));
+      }
+    } catch (const h5::Error& e) {
+      throw InputError(path + ": " + e.what());
+    }
+  });
+  return out;
+}
+
 void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st, const Comm& comm,
                   bool keep_slices, std::size_t* total) {
   // Read in parallel like IC files: each rank its slice of every field, then every rank

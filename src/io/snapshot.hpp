@@ -145,5 +145,9 @@ void write_restart(const std::string& path, const Particles& p, const SnapshotMe
 // the ranks), and *total receives N.
 void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, RestartState& st,
                   const Comm& comm = Comm(), bool keep_slices = false, std::size_t* total = nullptr);
+// Only the run's parameters of a restart file (key -> TOML literal), without its particles
+// (`emden run --restart FILE` takes them as its parameters).  Throws InputError naming the file.
+std::vector<std::pair<std::string, std::string>> read_restart_parameters(const std::string& path,
+                                                                         const Comm& comm = Comm());
 
 }  // namespace emden

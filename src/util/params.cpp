@@ -159,6 +159,32 @@ Params Params::load(const std::string& file, const std::vector<std::string>& ove
   return p;
 }
 
+Params Params::from_literals(const std::string& file,
+                             const std::vector<std::pair<std::string, std::string>>& literals,
+                             const std::vector<std::string>& overrides) {
+  Params p;
+  p.file_ = file;
+  for (const auto& [key, literal] : literals)
+    if (find_param_spec(key)) p.set_literal(key, literal, file);
+  for (const auto& o : overrides) p.set_override(o);
+  return p;
+}
+
+void Params::set_literal(const std::string& key, const std::string& literal, const std::string& where) {
+  const ParamSpec* s = find_param_spec(key);
+  if (!s) throw InputError(where + ": unknown key '" + key + "'");
+  ParamValue v;
+  bool parsed = false;
+  try {
+    auto tbl = toml::parse("v = " + literal);
+    if (auto* node = tbl.get("v")) parsed = convert(*node, s->type, v);
+  } catch (const toml::parse_error&) {
+    parsed = false;
+  }
+  if (!parsed) throw InputError(where + ": parameter '" + key + "' = " + literal + " is not " + type_name(s->type));
+  assign(key, std::move(v), where);
+}
+
 void Params::set_override(const std::string& assignment) {
   const auto eq = assignment.find('=');
   const std::string where = "--set " + assignment;

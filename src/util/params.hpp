@@ -44,8 +44,15 @@ class Params {
   // Throws InputError naming file, line and key.
   static Params load(const std::string& file, const std::vector<std::string>& overrides = {});
 
+  // The parameters a restart file holds (key -> TOML literal, as read_restart_parameters
+  // gives them; keys this build does not know are left out), then `overrides`.  Messages
+  // name `file` as the origin.
+  static Params from_literals(const std::string& file, const std::vector<std::pair<std::string, std::string>>& literals,
+                              const std::vector<std::string>& overrides = {});
   // Apply one "section.key=value" override (value in TOML syntax, else a string).
   void set_override(const std::string& assignment);
+  // The same with the origin `where` for messages (a restart file's parameters).
+  void set_literal(const std::string& key, const std::string& literal, const std::string& where);
   // Programmatic setters (tests); checked like overrides.
   void set(const std::string& key, const ParamValue& value);
 

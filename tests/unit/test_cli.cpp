@@ -244,3 +244,30 @@ TEST_F(CLI, AnEnergyErrorAboveOnePercentWarnsOnceAndIsRecorded) {
   s2 << std::ifstream(dir_ + "/good/summary.json").rdbuf();
   EXPECT_NE(s2.str().find("\"energy_warning\": false"), std::string::npos) << s2.str();
 }
+
+TEST_F(CLI, ARestartNeedsNoParameterFileAndNoSetAgain) {
+  // A run started with --set ic.spacing (as a user sizes a problem) continues from its
+  // restart file alone, and with its parameter file but without that --set: the ic.* keys
+  // are the file's (said once on stderr), the physics is checked as before.
+  const std::string out = dir_ + "/run";
+  const std::string start = "run params/sod.toml --set ic.spacing=0.03125 --set time.end=0.02 "
+                            "--set output.progress_interval=1e9 --set output.dir='\"" + out + "\"'";
+  ASSERT_EQ(run(start).status, 0);
+  const Result alone = run("run --restart " + out + "/restart_0000.hdf5 --set time.end=0.04");
+  EXPECT_EQ(alone.status, 0) << alone.err;
+  EXPECT_EQ(alone.err.find("error"), std::string::npos) << alone.err;
+  const Result with_file = run("run params/sod.toml --restart " + out + "/restart_0001.hdf5 --set time.end=0.06");
+  EXPECT_EQ(with_file.status, 0) << with_file.err;
+  EXPECT_NE(with_file.err.find("ic.spacing = 0.03125"), std::string::npos) << with_file.err;
+  std::stringstream s;
+  s << std::ifstream(out + "/summary.json").rdbuf();
+  EXPECT_NE(s.str().find("\"time\": 0.06"), std::string::npos) << s.str();
+  // Physics still may not change.
+  const Result changed = run("run --restart " + out + "/restart_0002.hdf5 --set time.end=0.08 --set eos.gamma=1.6");
+  EXPECT_EQ(changed.status, 2) << changed.err;
+  EXPECT_NE(changed.err.find("eos.gamma"), std::string::npos) << changed.err;
+  // 'run' with neither a parameter file nor --restart is still refused.
+  const Result none = run("run");
+  EXPECT_EQ(none.status, 2);
+  EXPECT_NE(none.err.find("needs a parameter file"), std::string::npos) << none.err;
+}
