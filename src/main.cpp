@@ -182,13 +182,14 @@ int run_main(int argc, char** argv) {
                                                               cli.overrides)
                                : emden::Params::load(cli.params_file, cli.overrides);
     if (cli.command == "run" && !cli.restart.empty() && !cli.params_file.empty()) {
-      // The initial-condition keys say how the run began: a restart keeps the file's (a
-      // parameter file that started it with --set ic.particles=... needs no --set again).
+      // The initial-condition keys say how the run began: a restart keeps the file's over the
+      // parameter file's (a run started with --set ic.particles=... needs no --set again).
       std::map<std::string, std::string> now;
       for (const auto& [k, v] : params.resolved()) now[k] = v;
       std::string kept;
       for (const auto& [key, literal] : emden::read_restart_parameters(cli.restart)) {
-        if (key.rfind("ic.", 0) != 0 || !emden::find_param_spec(key)) continue;
+        // (an explicit --set of a different ic.* value cannot be honoured: the check refuses it)
+        if (key.rfind("ic.", 0) != 0 || !emden::find_param_spec(key) || params.origin(key) == "--set") continue;
         const auto it = now.find(key);
         if (it == now.end() || it->second == literal) continue;
         kept += (kept.empty() ? "" : ", ") + key + " = " + literal + " (not " + it->second + ")";
@@ -227,8 +228,12 @@ int run_main(int argc, char** argv) {
       return 0;
     }
     emden::Simulation sim(params);
-    if (!cli.restart.empty()) sim.restart(cli.restart);
-    else sim.start(emden::make_initial_conditions(params));
+    if (!cli.restart.empty()) {
+      sim.restart(cli.restart);
+    } else {
+      sim.check_output_folder_is_free();  // (before the initial conditions and any relaxation)
+      sim.start(emden::make_initial_conditions(params));
+    }
     tune_allocator(sim.particles().size());
     return sim.run();
   } catch (const emden::InputError& e) {

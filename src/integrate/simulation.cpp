@@ -697,6 +697,27 @@ void Simulation::print_end_summary(double wall_s) const {
                static_cast<long long>(std::max<std::int64_t>(0, checkpoint_index_ - 1)));
 }
 
+namespace {
+std::string folder_clash(const std::string& dir, const std::vector<std::string>& files) {
+  std::ostringstream msg;
+  msg << "folder '" << dir << "' holds another run's files (" << files.size() << ": " << files.front()
+      << (files.size() > 1 ? ", ..." : "") << "); choose another output.dir, continue that run with --restart, "
+      << "or replace its files with --overwrite (output.overwrite = true)";
+  return msg.str();
+}
+}  // namespace
+
+void Simulation::check_output_folder_is_free() const {
+  if (params_.get_bool("output.overwrite")) return;
+  std::string msg;
+  on_root(domain_.comm(), [&] {
+    const std::vector<std::string> files = RunFolder::run_files_in(out_dir_);
+    if (!files.empty()) msg = folder_clash(out_dir_, files);
+  });
+  msg = domain_.comm().first_message(msg);
+  if (!msg.empty()) params_.fail("output.dir", msg);
+}
+
 void Simulation::prepare_output_folder() {
   // Rank 0 checks, claims and cleans the folder; every rank learns the outcome and the id.
   on_root(domain_.comm(), [&] { prepare_output_folder_root(); });
@@ -723,13 +744,7 @@ void Simulation::prepare_output_folder_root() {
     }
   }
   if (!files.empty() && !ours) {
-    if (!overwrite) {
-      std::ostringstream msg;
-      msg << "folder '" << out_dir_ << "' holds another run's files (" << files.size() << ": " << files.front()
-          << (files.size() > 1 ? ", ..." : "") << "); choose another output.dir, continue that run with --restart, "
-          << "or replace its files with --overwrite (output.overwrite = true)";
-      params_.fail("output.dir", msg.str());
-    }
+    if (!overwrite) params_.fail("output.dir", folder_clash(out_dir_, files));
     folder_->remove_run_files();
   }
   if (run_id_.empty() || run_id_ == "unknown") run_id_ = new_run_id();

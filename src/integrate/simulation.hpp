@@ -42,6 +42,9 @@ class Simulation {
  public:
   explicit Simulation(const Params& params);
 
+  // A fresh run: refuses (InputError) an output folder that holds another run's files unless
+  // output.overwrite, before any work (run() checks again when it takes the folder's lock).
+  void check_output_folder_is_free() const;
   // Start from initial conditions at their time (computes the forces of t = 0).
   void start(InitialConditions ic);
   // Continue from a restart file written by write_checkpoint(), however it was written

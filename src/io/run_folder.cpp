@@ -111,6 +111,18 @@ std::vector<std::string> RunFolder::run_files() const {
   return out;
 }
 
+std::vector<std::string> RunFolder::run_files_in(const std::string& dir) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return out;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (e.is_regular_file() && is_run_file(name)) out.push_back(name);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 void RunFolder::remove_run_files() const {
   for (const std::string& name : run_files()) fs::remove(fs::path(dir_) / name);
 }

@@ -36,6 +36,8 @@ class RunFolder {
 
   // Files of a run in the folder (names only, sorted).
   std::vector<std::string> run_files() const;
+  // The same for any folder, without taking its lock (none if it does not exist).
+  static std::vector<std::string> run_files_in(const std::string& dir);
   void remove_run_files() const;
   // Restart files numbered >= first (left over from a later point of the same run, which
   // a restart from an earlier file re-runs).

@@ -271,3 +271,22 @@ TEST_F(CLI, ARestartNeedsNoParameterFileAndNoSetAgain) {
   EXPECT_EQ(none.status, 2);
   EXPECT_NE(none.err.find("needs a parameter file"), std::string::npos) << none.err;
 }
+
+TEST_F(CLI, AFolderOfAnotherRunIsRefusedBeforeAnyWork) {
+  // The folder check comes before the initial conditions (and so before any relaxation): a
+  // run whose initial-condition file does not exist is refused for the folder, the other
+  // run's files untouched.
+  const std::string out = dir_ + "/taken";
+  ASSERT_EQ(run("run params/sod.toml --set ic.spacing=0.03125 --set time.end=0.01 --set output.progress_interval=1e9 "
+                "--set output.dir='\"" + out + "\"'")
+                .status,
+            0);
+  std::stringstream before;
+  before << std::ifstream(out + "/energy.txt").rdbuf();
+  const Result r = run("run params/polytrope_equilibrium.toml --set ic.generator='\"file\"' "
+                       "--set ic.file='\"" + dir_ + "/no_such_file.hdf5\"' --set output.dir='\"" + out + "\"'");
+  expect_bad_input(r, {"output.dir", "another run's files"});
+  std::stringstream after;
+  after << std::ifstream(out + "/energy.txt").rdbuf();
+  EXPECT_EQ(before.str(), after.str());
+}
