@@ -31,6 +31,14 @@ bool convert(const toml::node& node, ParamType type, ParamValue& out) {
       return false;
     case ParamType::Int:
       if (auto v = node.value_exact<std::int64_t>()) { out = *v; return true; }
+      // A float that is a whole number is one ("particles = 2e4", as TOML users write 1e6).
+      if (auto v = node.value_exact<double>()) {
+        const double d = *v;
+        if (std::isfinite(d) && d == std::floor(d) && std::abs(d) <= 9.007199254740992e15) {
+          out = static_cast<std::int64_t>(d);
+          return true;
+        }
+      }
       return false;
     case ParamType::Float:
       // An integer literal is a fine number ("end = 3").

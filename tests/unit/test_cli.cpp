@@ -12,6 +12,7 @@
 #include <sstream>
 #include <string>
 #include "test_files.hpp"
+#include "util/params.hpp"
 
 namespace fs = std::filesystem;
 
@@ -289,4 +290,16 @@ TEST_F(CLI, AFolderOfAnotherRunIsRefusedBeforeAnyWork) {
   std::stringstream after;
   after << std::ifstream(out + "/energy.txt").rdbuf();
   EXPECT_EQ(before.str(), after.str());
+}
+
+TEST_F(CLI, AWholeNumberWrittenAsAFloatIsAnInteger) {
+  // "particles = 1e3" is 1000 (TOML users write 1e6); 2.5 is not a whole number.
+  const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\nparticles = 1e3\n\n[time]\nend = 0.0\n\n"
+                                        "[output]\ndir = \"" + dir_ + "/out\"\n");
+  EXPECT_EQ(run("run " + f).status, 0);
+  const emden::Params p = emden::Params::load(f);
+  EXPECT_EQ(p.get_int("ic.particles"), 1000);
+  const std::string g = write("q.toml", "[ic]\nparticles = 2.5\n");
+  expect_bad_input(run("run " + g), {g + ":2", "ic.particles", "integer"});
+  expect_bad_input(run("run " + f + " --set ic.particles=1000.5"), {"--set", "ic.particles"});
 }
