@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <tuple>
+#include <type_traits>
 #include <cmath>
 #include <sstream>
 #include <iomanip>
@@ -175,23 +176,24 @@ void check_file_particles(const std::string& path, const InitialConditions& ic, 
   if (bad.empty() && !ic.unread_defect.empty()) bad = path + ": " + ic.unread_defect;
   bad = comm.first_message(bad);
   if (!bad.empty()) params.fail("ic.file", bad);
-  // Duplicate IDs (a file keeps its IDs unless every one is 0): over every row of the file.
-  bool all_zero = false;
-  {
-    std::int64_t nonzero = std::any_of(p.id.begin(), p.id.end(), [](std::uint64_t id) { return id != 0; }) ? 1 : 0;
-    all_zero = comm.max(nonzero) == 0;
-  }
+  // Every rank's rows of a per-particle array, in rank order (MPI: the checks below see
+  // the whole file; 8 + 24 bytes per particle, once).
+  auto whole_file = [&](const auto& mine) {
+    using T = typename std::decay_t<decltype(mine)>::value_type;
+    if (comm.size() == 1) return mine;
+    std::vector<long long> counts(comm.size());
+    const long long n_mine = static_cast<long long>(n);
+    comm.allgatherv_bytes(&n_mine, std::vector<long long>(comm.size(), 1), sizeof(long long), counts.data());
+    std::size_t total = 0;
+    for (long long c : counts) total += static_cast<std::size_t>(c);
+    std::vector<T> all(total);
+    comm.allgatherv_bytes(mine.data(), counts, sizeof(T), all.data());
+    return all;
+  };
+  const std::vector<std::uint64_t> ids = whole_file(p.id);
+  // Duplicate IDs (a file keeps its IDs unless every one is 0).
+  const bool all_zero = std::none_of(ids.begin(), ids.end(), [](std::uint64_t id) { return id != 0; });
   if (!all_zero) {
-    std::vector<std::uint64_t> ids = p.id;
-    if (comm.size() > 1) {  // (8 bytes per particle, once)
-      std::vector<long long> counts(comm.size());
-      const long long mine = static_cast<long long>(n);
-      comm.allgatherv_bytes(&mine, std::vector<long long>(comm.size(), 1), sizeof(long long), counts.data());
-      std::size_t total = 0;
-      for (long long c : counts) total += static_cast<std::size_t>(c);
-      ids.assign(total, 0);
-      comm.allgatherv_bytes(p.id.data(), counts, sizeof(std::uint64_t), ids.data());
-    }
     const std::size_t m = ids.size();
     std::vector<std::size_t> order(m);
     for (std::size_t i = 0; i < m; ++i) order[i] = i;
@@ -204,21 +206,9 @@ void check_file_particles(const std::string& path, const InitialConditions& ic, 
                                     "repeats the ID of row " + std::to_string(order[k - 1])));
   }
   // Two particles at one position: their pair force is 0/0 (NaN at the first force
-  // evaluation).  Over every row of the file, as the IDs.
+  // evaluation).
   {
-    std::vector<Vec3> pos = p.pos;
-    std::vector<std::uint64_t> ids = p.id;
-    if (comm.size() > 1) {  // (32 bytes per particle, once)
-      std::vector<long long> counts(comm.size());
-      const long long mine = static_cast<long long>(n);
-      comm.allgatherv_bytes(&mine, std::vector<long long>(comm.size(), 1), sizeof(long long), counts.data());
-      std::size_t total = 0;
-      for (long long c : counts) total += static_cast<std::size_t>(c);
-      pos.assign(total, Vec3());
-      ids.assign(total, 0);
-      comm.allgatherv_bytes(p.pos.data(), counts, sizeof(Vec3), pos.data());
-      comm.allgatherv_bytes(p.id.data(), counts, sizeof(std::uint64_t), ids.data());
-    }
+    const std::vector<Vec3> pos = whole_file(p.pos);
     const std::size_t m = pos.size();
     std::vector<std::size_t> order(m);
     for (std::size_t i = 0; i < m; ++i) order[i] = i;

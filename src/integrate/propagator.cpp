@@ -80,7 +80,7 @@ std::vector<std::size_t> Propagator::forces(Domain& d, double dt_prev, DensitySt
 }
 
 namespace {
-// The statistics of a second density loop of the same step added to the first's.
+// The statistics of another density loop of the same step (a pass, a wake-up round) added.
 void add_density_stats(DensityStats& st, const DensityStats& more) {
   st.iterations += more.iterations;
   st.bisections += more.bisections;
@@ -190,12 +190,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
       WorkRange again = range;
       again.only_groups = mask.data();
       DensityStats more = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act, again);
-      stats.iterations += more.iterations;
-      stats.bisections += more.bisections;
-      stats.max_iterations = std::max(stats.max_iterations, more.max_iterations);
-      stats.solved += more.solved;
-      stats.neighbours += more.neighbours;
-      stats.unconverged += more.unconverged;
+      add_density_stats(stats, more);
       // (the first IDs in particle order: this rank's from both passes, merged by index)
       std::vector<std::pair<int, std::uint64_t>> u;
       for (std::size_t k = 0; k < stats.unconverged_ids.size(); ++k)
@@ -363,6 +358,31 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
   }
 }
 
+void Propagator::limiter_caps(Domain& d, int levels) const {
+  // The caps from the sources' walks, the halo's bins current, the leaves the walks meet
+  // fetched (passes: the minima are idempotent), the halo's caps reduced into their owners'.
+  Particles& p = d.particles();
+  const Comm& comm = d.comm();
+  const std::size_t own = d.own();
+  Domain::StepArrays& w = d.step_arrays();
+  d.update_halo({"time_bin"});
+  for (int pass = 0;; ++pass) {
+    if (pass > 8) throw std::logic_error("limiter: the halo is still incomplete after 8 passes");
+    const std::size_t held = p.size();
+    w.cap.assign(held, std::numeric_limits<int>::max());
+    w.source.resize(held, 0);
+    WorkRange mine;  // (this rank's own particles)
+    mine.end = own;
+    const std::vector<int> absent =
+        limiter_sweep(p, d.tree(), kernel_.support(), w.source.data(), p.time_bin.data(), levels, w.cap.data(), mine);
+    std::int64_t missing = absent.empty() ? 0 : 1;
+    if (comm.max(missing) == 0) break;
+    PhaseTimer tx(phases_, "exchange");
+    d.fetch_halo(absent, halo_fields());
+  }
+  d.reduce_halo_min(w.cap);
+}
+
 void Propagator::limit_new_bins(Domain& d, int levels, double tick) const {
   // (every particle has a new bin: the limiter lowers bins only, until nothing changes)
   Particles& p = d.particles();
@@ -378,21 +398,7 @@ void Propagator::limit_new_bins(Domain& d, int levels, double tick) const {
   };
   bool more = any(own > 0);
   while (more) {
-    d.update_halo({"time_bin"});
-    for (int pass = 0;; ++pass) {
-      if (pass > 8) throw std::logic_error("limiter: the halo is still incomplete after 8 passes");
-      const std::size_t held = p.size();
-      cap.assign(held, std::numeric_limits<int>::max());
-      source.resize(held, 0);
-      WorkRange mine;
-      mine.end = own;
-      const std::vector<int> absent =
-          limiter_sweep(p, d.tree(), kernel_.support(), source.data(), p.time_bin.data(), levels, cap.data(), mine);
-      if (!any(!absent.empty())) break;
-      PhaseTimer tx(phases_, "exchange");
-      d.fetch_halo(absent, halo_fields());
-    }
-    d.reduce_halo_min(cap);
+    limiter_caps(d, levels);
     std::fill(source.begin(), source.end(), 0);
     bool lowered = false;
     for (std::size_t i = 0; i < own; ++i)
@@ -613,22 +619,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
     const std::size_t own = d.own();
     bool more = any(std::find(source.begin(), source.begin() + own, 1) != source.begin() + own);
     while (more) {
-      // the caps from the sources' walks (the halo's bins current; leaves fetched as met)
-      d.update_halo({"time_bin"});
-      for (int pass = 0;; ++pass) {
-        if (pass > 8) throw std::logic_error("limiter: the halo is still incomplete after 8 passes");
-        const std::size_t held = p.size();
-        cap.assign(held, std::numeric_limits<int>::max());
-        source.resize(held, 0);
-        WorkRange mine;  // (this rank's own particles)
-        mine.end = own;
-        const std::vector<int> absent = limiter_sweep(p, d.tree(), kernel_.support(), source.data(),
-                                                      p.time_bin.data(), bs.limiter_levels, cap.data(), mine);
-        if (!any(!absent.empty())) break;
-        PhaseTimer tx(phases_, "exchange");
-        d.fetch_halo(absent, halo_fields());
-      }
-      d.reduce_halo_min(cap);
+      limiter_caps(d, bs.limiter_levels);
       // apply them: lower new bins (sources again), wake up those in the middle of a step
       woken.assign(own, 0);
       std::fill(source.begin(), source.end(), 0);

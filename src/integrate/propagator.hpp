@@ -62,6 +62,9 @@ class Propagator {
   // boxes and moments from the leaves' owners.  ti: the integer time the active particles'
   // steps end at (the halo's active flags).
   void distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, double dt_prev, DensityStats& stats) const;
+  // One round of the limiter: step_arrays().cap from the sweep of step_arrays().source
+  // (limiter_sweep; collective on a distributed domain).
+  void limiter_caps(Domain& d, int levels) const;
   // The limiter over bins that are all new (every particle opening a step: a segment's
   // start): lowered until every pair of neighbours is within 2^levels; dt_allowed with them.
   void limit_new_bins(Domain& d, int levels, double tick) const;

@@ -329,6 +329,15 @@ void expect_input_error(F&& f, const std::string& path, const std::string& what)
   }
 }
 
+// The parameters of a run from the initial-condition file `path` (make_initial_conditions).
+Params file_ic_params(const std::string& path) {
+  Params params;
+  params.set("ic.generator", std::string("file"));
+  params.set("ic.file", path);
+  params.set("time.end", 2.0);
+  return params;
+}
+
 }  // namespace
 
 // ==================================================================== snapshots
@@ -732,10 +741,7 @@ TEST(IOGadgetFile, HeadersAndIDsThatWouldChangeThePhysicsAreRefused) {
     const std::string path = tmp.file(name);
     g.box_size = 0.0;
     g.write(path);
-    Params params;
-    params.set("ic.generator", std::string("file"));
-    params.set("ic.file", path);
-    params.set("time.end", 2.0);
+    const Params params = file_ic_params(path);
     expect_input_error([&] { make_initial_conditions(params); }, path, what);
   };
   MinimalGadget nan_density;
@@ -783,10 +789,7 @@ TEST(IOGadgetFile, AFilesIdsAreKeptZeroIncludedUnlessAllAreZero) {
     g.extra = [&](H5Writer& w) { w.dataset("PartType0/ParticleIDs", H5T_NATIVE_UINT64, ids, {g.n}); };
     const std::string path = tmp.file(name);
     g.write(path);
-    Params params;
-    params.set("ic.generator", std::string("file"));
-    params.set("ic.file", path);
-    params.set("time.end", 2.0);
+    const Params params = file_ic_params(path);
     InitialConditions ic = make_initial_conditions(params);
     return ic.particles.id;
   };
@@ -808,10 +811,7 @@ TEST(IOGadgetFile, ViscosityAlphaOutsideItsRangeIsRefused) {
   };
   const std::string path = tmp.file("alpha.hdf5");
   g.write(path);
-  Params params;
-  params.set("ic.generator", std::string("file"));
-  params.set("ic.file", path);
-  params.set("time.end", 2.0);
+  const Params params = file_ic_params(path);
   try {
     make_initial_conditions(params);
     ADD_FAILURE() << "alpha = 1e10 accepted";
@@ -830,10 +830,7 @@ TEST(IOGadgetFile, TwoParticlesAtOnePositionAreRefusedNamingBoth) {
   g.box_size = 0.0;
   const std::string path = tmp.file("twins.hdf5");
   g.write(path);
-  Params params;
-  params.set("ic.generator", std::string("file"));
-  params.set("ic.file", path);
-  params.set("time.end", 2.0);
+  const Params params = file_ic_params(path);
   try {
     make_initial_conditions(params);
     ADD_FAILURE() << "two particles at one position accepted";
