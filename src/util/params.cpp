@@ -167,6 +167,19 @@ Params Params::load(const std::string& file, const std::vector<std::string>& ove
   return p;
 }
 
+namespace {
+enum class Parsed { Ok, WrongType, NotToml };
+// A TOML value literal for key spec s (as in "key = literal").
+Parsed parse_literal(const ParamSpec& s, const std::string& text, ParamValue& v) {
+  try {
+    auto tbl = toml::parse("v = " + text);
+    if (auto* node = tbl.get("v")) return convert(*node, s.type, v) ? Parsed::Ok : Parsed::WrongType;
+  } catch (const toml::parse_error&) {
+  }
+  return Parsed::NotToml;
+}
+}  // namespace
+
 Params Params::from_literals(const std::string& file,
                              const std::vector<std::pair<std::string, std::string>>& literals,
                              const std::vector<std::string>& overrides) {
@@ -182,14 +195,8 @@ void Params::set_literal(const std::string& key, const std::string& literal, con
   const ParamSpec* s = find_param_spec(key);
   if (!s) throw InputError(where + ": unknown key '" + key + "'");
   ParamValue v;
-  bool parsed = false;
-  try {
-    auto tbl = toml::parse("v = " + literal);
-    if (auto* node = tbl.get("v")) parsed = convert(*node, s->type, v);
-  } catch (const toml::parse_error&) {
-    parsed = false;
-  }
-  if (!parsed) throw InputError(where + ": parameter '" + key + "' = " + literal + " is not " + type_name(s->type));
+  if (parse_literal(*s, literal, v) != Parsed::Ok)
+    throw InputError(where + ": parameter '" + key + "' = " + literal + " is not " + type_name(s->type));
   assign(key, std::move(v), where);
 }
 
@@ -203,23 +210,10 @@ void Params::set_override(const std::string& assignment) {
   const ParamSpec* s = find_param_spec(key);
   if (!s) throw InputError(where + ": unknown key '" + key + "'");
   ParamValue v;
-  bool parsed = false;
-  try {
-    auto tbl = toml::parse("v = " + text);
-    if (auto* node = tbl.get("v")) {
-      if (!convert(*node, s->type, v))
-        throw InputError(where + ": key '" + key + "' must be " + type_name(s->type));
-      parsed = true;
-    }
-  } catch (const toml::parse_error&) {
-    parsed = false;
-  }
-  if (!parsed) {
-    // Not valid TOML: the SPEC says it is taken as a string.
-    if (s->type != ParamType::String)
-      throw InputError(where + ": key '" + key + "' must be " + type_name(s->type));
-    v = text;
-  }
+  const Parsed r = parse_literal(*s, text, v);
+  // (not valid TOML: the SPEC says it is taken as a string)
+  if (r == Parsed::NotToml && s->type == ParamType::String) v = text;
+  else if (r != Parsed::Ok) throw InputError(where + ": key '" + key + "' must be " + type_name(s->type));
   assign(key, std::move(v), "--set");
 }
 
