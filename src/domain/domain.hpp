@@ -114,8 +114,8 @@ class Domain {
   void fetch_halo(const std::vector<int>& nodes, const std::vector<std::string>& names);
   // The owners send the current values of fields `names` of every halo particle.
   void update_halo(const std::vector<std::string>& names);
-  // min-reduces wake[halo particle] into the owners' wake[] (block steps' limiter).
-  void reduce_halo_min(std::vector<int>& wake);
+  // min-reduces cap[halo particle] into the owners' cap[] (block steps' limiter).
+  void reduce_halo_min(std::vector<int>& cap);
   // Back to the own particles only.
   void drop_halo();
   // Load balance between rebuilds: add_work() adds this rank's measured compute seconds of

@@ -158,10 +158,6 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     act->active = w.active.data();
     act->dt = w.dt_own.data();
   };
-  auto any = [&](bool mine) {
-    std::int64_t v = mine ? 1 : 0;
-    return comm.max(v) != 0;
-  };
   const unsigned char* active = act ? act->active : nullptr;
   // The leaves of `nodes` fetched into the halo (collective), the step arrays extended.
   auto fetch = [&](const std::vector<int>& nodes) {
@@ -179,7 +175,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
     const std::vector<double> h0(p.h.begin(), p.h.begin() + own), divv0(p.divv.begin(), p.divv.begin() + own),
         u0(p.u.begin(), p.u.begin() + own);
     stats = hydro_.density(p, d.tree(), act ? 0.0 : dt_prev, act, range);
-    for (int pass = 1; any(!stats.incomplete_groups.empty()); ++pass) {
+    for (int pass = 1; comm.any(!stats.incomplete_groups.empty()); ++pass) {
       if (pass > 8) throw std::logic_error("density: the halo is still incomplete after 8 passes");
       fetch(stats.absent_nodes);
       const std::vector<unsigned char> mask = group_mask(d.tree(), stats.incomplete_groups);
@@ -260,7 +256,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
   {
     PhaseTimer t(phases_, "forces");
     HaloNeeds needs = hydro_.forces(p, d.tree(), act, range);
-    for (int pass = 1; any(!needs.incomplete_groups.empty()); ++pass) {
+    for (int pass = 1; comm.any(!needs.incomplete_groups.empty()); ++pass) {
       if (pass > 8) throw std::logic_error("forces: the halo is still incomplete after 8 passes");
       fetch(needs.absent_nodes);
       const std::vector<unsigned char> mask = group_mask(d.tree(), needs.incomplete_groups);
@@ -358,6 +354,15 @@ void Propagator::step(Domain& d, double dt, DensityStats& stats) const {
   }
 }
 
+namespace {
+// A new step's bin lowered to the limiter's cap, and dt_allowed with it (the next call opens
+// the step from dt_allowed, and a restart file carries it).
+void lower_bin(Particles& p, std::size_t i, int cap, double tick) {
+  p.time_bin[i] = std::max(0, cap);
+  p.dt_allowed[i] = std::min(p.dt_allowed[i], std::ldexp(tick, p.time_bin[i]));
+}
+}  // namespace
+
 void Propagator::limiter_caps(Domain& d, int levels) const {
   // The caps from the sources' walks, the halo's bins current, the leaves the walks meet
   // fetched (passes: the minima are idempotent), the halo's caps reduced into their owners'.
@@ -375,8 +380,7 @@ void Propagator::limiter_caps(Domain& d, int levels) const {
     mine.end = own;
     const std::vector<int> absent =
         limiter_sweep(p, d.tree(), kernel_.support(), w.source.data(), p.time_bin.data(), levels, w.cap.data(), mine);
-    std::int64_t missing = absent.empty() ? 0 : 1;
-    if (comm.max(missing) == 0) break;
+    if (!comm.any(!absent.empty())) break;
     PhaseTimer tx(phases_, "exchange");
     d.fetch_halo(absent, halo_fields());
   }
@@ -392,23 +396,18 @@ void Propagator::limit_new_bins(Domain& d, int levels, double tick) const {
   std::vector<unsigned char>& source = w.source;
   std::vector<int>& cap = w.cap;
   source.assign(own, 1);
-  auto any = [&](bool mine) {
-    std::int64_t v = mine ? 1 : 0;
-    return comm.max(v) != 0;
-  };
-  bool more = any(own > 0);
+  bool more = comm.any(own > 0);
   while (more) {
     limiter_caps(d, levels);
     std::fill(source.begin(), source.end(), 0);
     bool lowered = false;
     for (std::size_t i = 0; i < own; ++i)
       if (cap[i] < p.time_bin[i]) {
-        p.time_bin[i] = std::max(0, cap[i]);
-        p.dt_allowed[i] = std::min(p.dt_allowed[i], std::ldexp(tick, p.time_bin[i]));
+        lower_bin(p, i, cap[i], tick);
         source[i] = 1;
         lowered = true;
       }
-    more = any(lowered);
+    more = comm.any(lowered);
   }
   d.drop_halo();
 }
@@ -612,12 +611,8 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
     std::vector<int>& cap = w.cap;
     std::vector<unsigned char>& woken = w.woken;
     source.assign(active.begin(), active.end());
-    auto any = [&](bool mine) {
-      std::int64_t v = mine ? 1 : 0;
-      return comm.max(v) != 0;
-    };
     const std::size_t own = d.own();
-    bool more = any(std::find(source.begin(), source.begin() + own, 1) != source.begin() + own);
+    bool more = comm.any(std::find(source.begin(), source.begin() + own, 1) != source.begin() + own);
     while (more) {
       limiter_caps(d, bs.limiter_levels);
       // apply them: lower new bins (sources again), wake up those in the middle of a step
@@ -626,10 +621,8 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
       bool lowered = false, any_woken = false;
       for (std::size_t i = 0; i < own; ++i) {
         if (cap[i] >= p.time_bin[i]) continue;
-        const int b = std::max(0, cap[i]);
         if (p.ti_end[i] == ti1) {  // a new step: shorter
-          p.time_bin[i] = b;
-          p.dt_allowed[i] = std::min(p.dt_allowed[i], std::ldexp(tick, b));
+          lower_bin(p, i, cap[i], tick);
           source[i] = 1;
           lowered = true;
         } else {
@@ -637,7 +630,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
           any_woken = true;
         }
       }
-      if (any(any_woken)) {
+      if (comm.any(any_woken)) {
         // the woken steps end at t1: kick (and drift) corrected from the step they opened,
         // [tb, te], to [tb, t1]
         std::size_t nw = 0;
@@ -671,14 +664,11 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
         woken.resize(p.size(), 0);
         close(woken);
         for (std::size_t i = 0; i < own; ++i)  // (within the cap that woke it)
-          if (woken[i] && cap[i] < p.time_bin[i]) {
-            p.time_bin[i] = std::max(0, cap[i]);
-            p.dt_allowed[i] = std::min(p.dt_allowed[i], std::ldexp(tick, p.time_bin[i]));
-          }
+          if (woken[i] && cap[i] < p.time_bin[i]) lower_bin(p, i, cap[i], tick);
         for (std::size_t i = 0; i < own; ++i)
           if (woken[i]) source[i] = 1;
       }
-      more = any(lowered || any_woken);
+      more = comm.any(lowered || any_woken);
     }
   }
   d.drop_halo();

@@ -64,6 +64,8 @@ class Comm {
     allreduce_max(&v, 1);
     return v;
   }
+  // Whether `mine` holds on any rank (collective: a decision every rank takes alike).
+  bool any(bool mine) const { return max(mine ? 1 : 0) != 0; }
   // Bytes of all-gathered data received by this rank since the start (for the benchmark).
   double bytes_received() const { return bytes_received_; }
   // Rank `root`'s value of `s` (rank 0's of `code`) on every rank.

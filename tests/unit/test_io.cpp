@@ -812,14 +812,8 @@ TEST(IOGadgetFile, ViscosityAlphaOutsideItsRangeIsRefused) {
   const std::string path = tmp.file("alpha.hdf5");
   g.write(path);
   const Params params = file_ic_params(path);
-  try {
-    make_initial_conditions(params);
-    ADD_FAILURE() << "alpha = 1e10 accepted";
-  } catch (const InputError& e) {
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find("ViscosityAlpha row 3"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("viscosity.alpha_max"), std::string::npos) << msg;
-  }
+  for (const char* what : {"ViscosityAlpha row 3", "viscosity.alpha_max"})
+    expect_input_error([&] { make_initial_conditions(params); }, path, what);
 }
 
 TEST(IOGadgetFile, TwoParticlesAtOnePositionAreRefusedNamingBoth) {
@@ -830,15 +824,8 @@ TEST(IOGadgetFile, TwoParticlesAtOnePositionAreRefusedNamingBoth) {
   g.box_size = 0.0;
   const std::string path = tmp.file("twins.hdf5");
   g.write(path);
-  const Params params = file_ic_params(path);
-  try {
-    make_initial_conditions(params);
-    ADD_FAILURE() << "two particles at one position accepted";
-  } catch (const InputError& e) {
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find("Coordinates row 7 (ParticleID 8) is at the position of row 2 (ParticleID 3)"), std::string::npos)
-        << msg;
-  }
+  expect_input_error([&] { make_initial_conditions(file_ic_params(path)); }, path,
+                     "Coordinates row 7 (ParticleID 8) is at the position of row 2 (ParticleID 3)");
 }
 
 TEST(IOInputFile, NonHdf5MissingAndDirectoryAreInputErrors) {
