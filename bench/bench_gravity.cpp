@@ -39,6 +39,7 @@
 #include "gravity/gravity.hpp"
 #include "util/simd_level.hpp"
 #include "io/snapshot.hpp"
+#include "io/ic_reader.hpp"
 
 using namespace emden;
 

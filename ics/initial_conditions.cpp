@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "io/snapshot.hpp"
+#include "io/ic_reader.hpp"
 #include "parallel/comm.hpp"
 #include "sph/kernel.hpp"
 

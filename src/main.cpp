@@ -16,6 +16,7 @@
 #include "ics/initial_conditions.hpp"
 #include "integrate/simulation.hpp"
 #include "io/hdf5_util.hpp"
+#include "io/restart.hpp"
 #include "parallel/comm.hpp"
 #include "util/build_info.hpp"
 #include "util/params.hpp"

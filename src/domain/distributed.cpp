@@ -21,18 +21,16 @@ namespace emden {
 
 namespace {
 
-// The registry's fields selected by name (every field for an empty list), in its order.
-std::vector<char> field_mask(const Particles& p, const std::vector<std::string>& names) {
+// The registry's fields in `set`, one flag per field in the list's order.
+std::vector<char> field_mask(const Particles& p, FieldSet set) {
   std::vector<char> mask;
-  p.for_each_field([&](const char* name, const auto&) {
-    mask.push_back(names.empty() || std::find(names.begin(), names.end(), name) != names.end());
-  });
+  p.for_each_field([&](const FieldInfo& f, const auto&) { mask.push_back(set.contains(f.id)); });
   return mask;
 }
 
 std::size_t record_bytes(const Particles& p, const std::vector<char>& mask) {
   std::size_t b = 0, f = 0;
-  p.for_each_field([&](const char*, const auto& a) {
+  p.for_each_field([&](const FieldInfo&, const auto& a) {
     if (mask[f++]) b += sizeof(a[0]);
   });
   return b;
@@ -51,7 +49,7 @@ void pack(const Particles& p, const std::vector<char>& mask, std::size_t i, std:
 // Writes particle i's selected fields at out (advanced past them).
 void pack_to(const Particles& p, const std::vector<char>& mask, std::size_t i, unsigned char*& out) {
   std::size_t f = 0;
-  p.for_each_field([&](const char*, const auto& a) {
+  p.for_each_field([&](const FieldInfo&, const auto& a) {
     if (!mask[f++]) return;
     std::memcpy(out, &a[i], sizeof(a[0]));
     out += sizeof(a[0]);
@@ -61,7 +59,7 @@ void pack_to(const Particles& p, const std::vector<char>& mask, std::size_t i, u
 // Reads particle i's selected fields from in (advanced past them).
 void unpack(Particles& p, const std::vector<char>& mask, std::size_t i, const unsigned char*& in) {
   std::size_t f = 0;
-  p.for_each_field([&](const char*, auto& a) {
+  p.for_each_field([&](const FieldInfo&, auto& a) {
     if (!mask[f++]) return;
     using T = typename std::decay_t<decltype(a)>::value_type;
     std::memcpy(&a[i], in, sizeof(T));
@@ -139,12 +137,12 @@ Particles Domain::gather_all() const {
   all.resize(n_global_);
   std::size_t f = 0;
   std::vector<const void*> src;
-  p_.for_each_field([&](const char*, const auto& arr) { src.push_back(arr.data()); });
-  all.for_each_field([&](const char*, auto& arr) {
+  p_.for_each_field([&](const FieldInfo&, const auto& arr) { src.push_back(arr.data()); });
+  all.for_each_field([&](const FieldInfo&, auto& arr) {
     using T = typename std::decay_t<decltype(arr)>::value_type;
     comm_.allgatherv_bytes(src[f++], counts, sizeof(T), arr.data());
   });
-  comm_.count_sent(Comm::kResults, static_cast<double>(record_bytes(p_, field_mask(p_, {}))) * own_ * (K - 1));
+  comm_.count_sent(Comm::kResults, static_cast<double>(record_bytes(p_, field_mask(p_, FieldSet::all()))) * own_ * (K - 1));
   return all;
 }
 
@@ -251,7 +249,7 @@ void Domain::distribute_impl(double support_ratio, const std::vector<std::vector
   for (std::size_t k = 0; k < order.size(); ++k) place[order[k]] = k;
   std::vector<std::size_t>().swap(order);
   const std::size_t mine = piece_[me + 1] - piece_[me];
-  const std::vector<char> all_fields = field_mask(p_, {});
+  const std::vector<char> all_fields = field_mask(p_, FieldSet::all());
   const std::size_t rec = 8 + record_bytes(p_, all_fields) + 8 * (1 + extra.size());
   std::vector<long long> from(mine, -1);  // new local index -> the old one here (-1: arrives)
   std::vector<int> dest(n);
@@ -403,7 +401,7 @@ void Domain::refit_distributed(double support_ratio) {
   tree_.refit_internal();
 }
 
-void Domain::fetch_halo(const std::vector<int>& want, const std::vector<std::string>& names) {
+void Domain::fetch_halo(const std::vector<int>& want, FieldSet fields) {
   if (!distributed_) return;  // (one process: everything is held)
   const int K = comm_.size(), me = comm_.rank();
   const std::vector<int>& leaves = tree_.leaves();
@@ -430,7 +428,7 @@ void Domain::fetch_halo(const std::vector<int>& want, const std::vector<std::str
     for (int li : ask[q]) append_bytes(send[q], static_cast<std::int32_t>(li));
   comm_.alltoallv_bytes(send, recv, Comm::kHalo);
   // ---- as owner: the particles of the leaves each rank asked for, in its order
-  const std::vector<char> mask = field_mask(p_, names);
+  const std::vector<char> mask = field_mask(p_, fields);
   const std::size_t rb = record_bytes(p_, mask);
   const long long F = static_cast<long long>(piece_[me]);
   for (int r = 0; r < K; ++r) {
@@ -465,13 +463,13 @@ void Domain::fetch_halo(const std::vector<int>& want, const std::vector<std::str
   update_view();
 }
 
-void Domain::update_halo(const std::vector<std::string>& names) {
+void Domain::update_halo(FieldSet fields) {
   if (!distributed_) return;  // (one process: everything is held)
   const int K = comm_.size(), me = comm_.rank();
   const std::vector<int>& leaves = tree_.leaves();
   const std::vector<TreeNode>& nodes = tree_.nodes();
   const std::vector<int>& gb = tree_.global_begin();
-  const std::vector<char> mask = field_mask(p_, names);
+  const std::vector<char> mask = field_mask(p_, fields);
   const std::size_t rb = record_bytes(p_, mask);
   const long long F = static_cast<long long>(piece_[me]);
   std::vector<std::vector<unsigned char>> send(K), recv;

@@ -109,11 +109,11 @@ class Domain {
   // others' all-gathered, the rest from the children.
   void refit_distributed(double support_ratio);
   // Halo: the particles of the given nodes (absent here: every leaf below them) fetched
-  // from their owners, fields `names` (Particles' registry names) set, the rest default;
-  // the tree's view updated.  Collective: every rank calls it (with its own list).
-  void fetch_halo(const std::vector<int>& nodes, const std::vector<std::string>& names);
-  // The owners send the current values of fields `names` of every halo particle.
-  void update_halo(const std::vector<std::string>& names);
+  // from their owners, the registry's `fields` set, the rest default; the tree's view
+  // updated.  Collective: every rank calls it (with its own list).
+  void fetch_halo(const std::vector<int>& nodes, FieldSet fields);
+  // The owners send the current values of `fields` of every halo particle.
+  void update_halo(FieldSet fields);
   // min-reduces cap[halo particle] into the owners' cap[] (block steps' limiter).
   void reduce_halo_min(std::vector<int>& cap);
   // Back to the own particles only.

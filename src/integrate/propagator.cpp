@@ -119,20 +119,11 @@ void reduce_density_stats(const Comm& comm, DensityStats& st) {
 }  // namespace
 
 namespace {
-// What a halo particle brings: what the density, gravity and force loops read of a
-// neighbour, and (update_halo after the density loop) what the density loop and the
-// viscosity switch derive.
-const std::vector<std::string>& halo_fields() {
-  static const std::vector<std::string> f = {"pos",   "vel",   "mass", "u",     "id",    "h",        "alpha",
-                                             "rho",   "omega", "pressure", "cs", "divv", "curlv", "zeta",
-                                             "time_bin", "ti_end"};
-  return f;
-}
-const std::vector<std::string>& density_results() {
-  static const std::vector<std::string> f = {"h", "rho", "omega", "pressure", "cs", "divv", "curlv", "zeta", "u",
-                                             "alpha"};
-  return f;
-}
+// What a halo particle brings (kHalo: what the density, gravity and force loops read of a
+// neighbour) and what update_halo refreshes after the density loop and the viscosity switch
+// (kDensityResult): flags of the field registry, sph/particles.hpp.
+constexpr FieldSet kHaloFields = FieldSet::with(kHalo);
+constexpr FieldSet kDensityResults = FieldSet::with(kDensityResult);
 // The groups of `list` as a mask over the tree's groups.
 std::vector<unsigned char> group_mask(const Octree& tree, const std::vector<int>& list) {
   std::vector<unsigned char> m(tree.groups().size(), 0);
@@ -162,7 +153,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
   // The leaves of `nodes` fetched into the halo (collective), the step arrays extended.
   auto fetch = [&](const std::vector<int>& nodes) {
     PhaseTimer tx(phases_, "exchange");
-    d.fetch_halo(nodes, halo_fields());
+    d.fetch_halo(nodes, kHaloFields);
     extend();
     active = act ? act->active : nullptr;
   };
@@ -214,7 +205,7 @@ void Propagator::distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, 
   }
   {
     PhaseTimer t(phases_, "exchange");
-    d.update_halo(density_results());
+    d.update_halo(kDensityResults);
     d.refit_distributed(kernel_.support());  // with every rank's new h
   }
   // ---- gravity: the moments from the leaves' owners; the leaves the walks open fetched
@@ -370,7 +361,7 @@ void Propagator::limiter_caps(Domain& d, int levels) const {
   const Comm& comm = d.comm();
   const std::size_t own = d.own();
   Domain::StepArrays& w = d.step_arrays();
-  d.update_halo({"time_bin"});
+  d.update_halo({Field::time_bin});
   for (int pass = 0;; ++pass) {
     if (pass > 8) throw std::logic_error("limiter: the halo is still incomplete after 8 passes");
     const std::size_t held = p.size();
@@ -382,7 +373,7 @@ void Propagator::limiter_caps(Domain& d, int levels) const {
         limiter_sweep(p, d.tree(), kernel_.support(), w.source.data(), p.time_bin.data(), levels, w.cap.data(), mine);
     if (!comm.any(!absent.empty())) break;
     PhaseTimer tx(phases_, "exchange");
-    d.fetch_halo(absent, halo_fields());
+    d.fetch_halo(absent, kHaloFields);
   }
   d.reduce_halo_min(w.cap);
 }
@@ -650,7 +641,7 @@ BlockStepReport Propagator::block_step(Domain& d, BlockTimeline& tl, const Block
         {
           PhaseTimer tt(phases_, "tree");
           d.refit_distributed(kernel_.support());
-          d.update_halo({"pos", "vel", "u", "ti_end", "time_bin"});
+          d.update_halo({Field::pos, Field::vel, Field::u, Field::ti_end, Field::time_bin});
         }
         // density, gravity and forces of the woken ones
         active.assign(p.size(), 0);

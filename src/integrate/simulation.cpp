@@ -1,4 +1,5 @@
 #include "integrate/simulation.hpp"
+#include "io/restart.hpp"
 
 #include <sys/resource.h>
 

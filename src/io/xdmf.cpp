@@ -13,6 +13,8 @@
 #include <utility>
 #include <vector>
 
+#include "sph/particles.hpp"
+
 namespace emden {
 
 namespace {
@@ -24,23 +26,28 @@ struct XField {
   int components;          // 1 scalar, 3 vector
   const char* number_type; // XDMF NumberType
   int precision;           // bytes
-  bool gravity_only;
 };
 
-// The order ParaView lists them in: the fields one looks at first come first.
-const XField kFields[] = {
-    {"Density", 1, "Float", 8, false},
-    {"SmoothingLength", 1, "Float", 8, false},
-    {"InternalEnergy", 1, "Float", 8, false},
-    {"Velocities", 3, "Float", 8, false},
-    {"Pressure", 1, "Float", 8, false},
-    {"Potential", 1, "Float", 8, true},
-    {"Masses", 1, "Float", 8, false},
-    {"Acceleration", 3, "Float", 8, false},
-    {"GravityAcceleration", 3, "Float", 8, true},
-    {"ViscosityAlpha", 1, "Float", 8, false},
-    {"ParticleIDs", 1, "UInt", 8, false},
-};
+// The registry's snapshot fields that ParaView lists first (it colours by the first one);
+// every other snapshot field follows in the registry's order.
+constexpr Field kShownFirst[] = {Field::rho, Field::h, Field::u, Field::vel, Field::pressure, Field::potential};
+
+// The Attributes of a snapshot: every PartType0 dataset except Coordinates (the Geometry).
+std::vector<XField> xdmf_fields(bool gravity) {
+  std::vector<XField> out;
+  auto add = [&](const FieldInfo& f) {
+    if (!f.has(kSnapshot) || f.id == Field::pos || (f.has(kGravityOnly) && !gravity)) return;
+    for (const XField& x : out)
+      if (x.dataset == std::string(f.dataset)) return;
+    const bool integer = f.element != ElementType::Float64;
+    const int bytes = f.element == ElementType::Int32 ? 4 : 8;
+    out.push_back({f.dataset, f.components,
+                   integer ? (f.element == ElementType::UInt64 ? "UInt" : "Int") : "Float", bytes});
+  };
+  for (Field f : kShownFirst) add(field_info(f));
+  for (const FieldInfo& f : kFields) add(f);
+  return out;
+}
 
 std::string base_name(const std::string& path) {
   const std::size_t slash = path.find_last_of('/');
@@ -117,8 +124,7 @@ std::string grid_text(const std::string& hdf5_name, std::size_t n, double time, 
   o << i3 << "<DataItem Dimensions=\"" << N << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">"
     << file << ":/PartType0/Coordinates</DataItem>\n";
   o << i2 << "</Geometry>\n";
-  for (const XField& f : kFields) {
-    if (f.gravity_only && !gravity) continue;
+  for (const XField& f : xdmf_fields(gravity)) {
     o << i2 << "<Attribute Name=\"" << f.dataset << "\" AttributeType=\""
       << (f.components == 3 ? "Vector" : "Scalar") << "\" Center=\"Node\">\n";
     o << i3 << "<DataItem Dimensions=\"" << N << (f.components == 3 ? " 3" : "") << "\" NumberType=\""

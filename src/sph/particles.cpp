@@ -10,7 +10,7 @@
 namespace emden {
 
 void Particles::resize(std::size_t n) {
-#define EMDEN_RESIZE_FIELD(T, name, init, doc) name.resize(n, init);
+#define EMDEN_RESIZE_FIELD(T, name, init, flags, dataset, unit, doc) name.resize(n, init);
   EMDEN_PARTICLE_FIELDS(EMDEN_RESIZE_FIELD)
 #undef EMDEN_RESIZE_FIELD
 }
@@ -20,17 +20,17 @@ void Particles::permute(const std::vector<std::size_t>& order) {
   // into it, copy back.  The arrays stay where they are, so a tree rebuild neither
   // allocates (and page-faults) a fresh copy of every array nor fragments the heap.
   std::size_t bytes = 0;
-  for_each_field([&](const char*, const auto& a) { bytes = std::max(bytes, a.size() * sizeof(a[0])); });
+  for_each_field([&](const FieldInfo&, const auto& a) { bytes = std::max(bytes, a.size() * sizeof(a[0])); });
   if (bytes == 0) return;
   const std::unique_ptr<void, void (*)(void*)> scratch(::operator new(bytes), [](void* q) { ::operator delete(q); });
-  for_each_field([&](const char*, const auto& a) {
+  for_each_field([&](const FieldInfo&, const auto& a) {
     if (!a.empty() && a.size() != order.size()) throw std::logic_error("Particles::permute: field of another length");
   });
   const long n = static_cast<long>(order.size());
   // One parallel region for every field; the threads gather disjoint ranges (copies only,
   // so the bits do not depend on them).
 #pragma omp parallel if (n >= 16384)
-  for_each_field([&](const char*, auto& a) {
+  for_each_field([&](const FieldInfo&, auto& a) {
     using T = typename std::decay_t<decltype(a)>::value_type;
     static_assert(std::is_trivially_copyable<T>::value, "particle fields are copied as bytes");
     if (a.empty()) return;
@@ -45,9 +45,9 @@ void Particles::permute(const std::vector<std::size_t>& order) {
 
 void Particles::copy_rows(const Particles& src, const std::vector<long long>& from) {
   std::vector<const void*> in;
-  src.for_each_field([&](const char*, const auto& a) { in.push_back(a.data()); });
+  src.for_each_field([&](const FieldInfo&, const auto& a) { in.push_back(a.data()); });
   std::size_t f = 0;
-  for_each_field([&](const char*, auto& a) {
+  for_each_field([&](const FieldInfo&, auto& a) {
     using T = typename std::decay_t<decltype(a)>::value_type;
     const T* s = static_cast<const T*>(in[f++]);
     T* d = a.data();

@@ -89,6 +89,19 @@ std::string render_value(const ParamValue& v) {
   return std::visit(Visitor{}, v);
 }
 
+ParamValue parse_value(const std::string& literal) {
+  try {
+    const auto tbl = toml::parse("v = " + literal);
+    const toml::node& node = *tbl.get("v");
+    if (auto b = node.value_exact<bool>()) return *b;
+    if (auto i = node.value_exact<std::int64_t>()) return *i;
+    if (auto d = node.value_exact<double>()) return *d;
+    if (auto t = node.value_exact<std::string>()) return *t;
+  } catch (const toml::parse_error&) {
+  }
+  return literal;
+}
+
 Params::Params() {
   for (const auto& s : param_schema()) {
     values_[s.key] = parse_default(s);

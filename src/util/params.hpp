@@ -81,4 +81,8 @@ class Params {
 
 std::string render_value(const ParamValue& v);
 
+// The value of a TOML literal (the inverse of render_value): a boolean, integer, float or
+// string; any other text (an array, a date, not TOML) verbatim as a string.
+ParamValue parse_value(const std::string& literal);
+
 }  // namespace emden

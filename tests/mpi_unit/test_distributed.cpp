@@ -59,9 +59,9 @@ Particles slice(const Particles& all, const Comm& c) {
   Particles q;
   q.resize(b - a);
   std::vector<const void*> src;
-  all.for_each_field([&](const char*, const auto& v) { src.push_back(v.data()); });
+  all.for_each_field([&](const FieldInfo&, const auto& v) { src.push_back(v.data()); });
   std::size_t f = 0;
-  q.for_each_field([&](const char*, auto& v) {
+  q.for_each_field([&](const FieldInfo&, auto& v) {
     using T = typename std::decay_t<decltype(v)>::value_type;
     const T* s = static_cast<const T*>(src[f++]);
     std::copy(s + a, s + b, v.begin());
@@ -74,10 +74,10 @@ void expect_same_bits(const Particles& a, const Particles& b) {
   ASSERT_EQ(a.size(), b.size());
   std::vector<std::pair<const char*, std::vector<unsigned char>>> fa, fb;
   auto bytes = [](auto& out) {
-    return [&out](const char* name, const auto& v) {
+    return [&out](const FieldInfo& f, const auto& v) {
       std::vector<unsigned char> c(v.size() * sizeof(v[0]));
       if (!c.empty()) std::memcpy(c.data(), v.data(), c.size());
-      out.emplace_back(name, std::move(c));
+      out.emplace_back(f.name, std::move(c));
     };
   };
   a.for_each_field(bytes(fa));
@@ -181,7 +181,7 @@ TEST_P(Distributed, HaloHoldsEveryNeighbourOfOneProcess) {
     std::int64_t more = st.incomplete_groups.empty() ? 0 : 1;
     if (world.max(more) == 0) break;
     ASSERT_LT(pass, 8);
-    d.fetch_halo(st.absent_nodes, {"pos", "vel", "mass", "h", "u", "id"});
+    d.fetch_halo(st.absent_nodes, {Field::pos, Field::vel, Field::mass, Field::h, Field::u, Field::id});
     std::vector<unsigned char> mask(d.tree().groups().size(), 0);
     for (int g : st.incomplete_groups) {
       mask[g] = 1;
@@ -211,15 +211,17 @@ TEST_P(Distributed, HaloHoldsEveryNeighbourOfOneProcess) {
   }
   // the force loop's (|x_i - x_j| < zeta max(h_i, h_j)) after its passes: the supports
   // grew with the new h, and its walks fetch what they meet
-  d.update_halo({"h", "rho", "omega", "pressure", "cs", "divv", "curlv", "zeta", "u", "alpha"});
+  d.update_halo({Field::h, Field::rho, Field::omega, Field::pressure, Field::cs, Field::divv, Field::curlv,
+                 Field::zeta, Field::u, Field::alpha});
   d.refit_distributed(z);
   HaloNeeds needs = hydro.forces(p, d.tree(), nullptr, range);
   for (int pass = 0;; ++pass) {
     std::int64_t more = needs.incomplete_groups.empty() ? 0 : 1;
     if (world.max(more) == 0) break;
     ASSERT_LT(pass, 8);
-    d.fetch_halo(needs.absent_nodes, {"pos", "vel", "mass", "h", "u", "id", "rho", "omega", "pressure", "cs", "divv",
-                                      "curlv", "zeta", "alpha"});
+    d.fetch_halo(needs.absent_nodes, {Field::pos, Field::vel, Field::mass, Field::h, Field::u, Field::id, Field::rho,
+                                      Field::omega, Field::pressure, Field::cs, Field::divv, Field::curlv, Field::zeta,
+                                      Field::alpha});
     std::vector<unsigned char> mask(d.tree().groups().size(), 0);
     for (int g : needs.incomplete_groups) mask[g] = 1;
     WorkRange again = range;

@@ -18,6 +18,8 @@
 #include "integrate/block_steps.hpp"
 #include "integrate/simulation.hpp"
 #include "io/snapshot.hpp"
+#include "io/restart.hpp"
+#include "io/ic_reader.hpp"
 #include "test_files.hpp"
 
 using namespace emden;
@@ -80,12 +82,11 @@ Params evrard_params(int n, bool individual) {
 void expect_same_bits(const Particles& a, const Particles& b) {
   ASSERT_EQ(a.size(), b.size());
   std::vector<std::string> differ;
-  a.for_each_field([&](const char* name, const auto& x) {
-    b.for_each_field([&](const char* name_b, const auto& y) {
+  a.for_each_field([&](const FieldInfo& fa, const auto& x) {
+    b.for_each_field([&](const FieldInfo& fb, const auto& y) {
       if constexpr (std::is_same_v<decltype(x), decltype(y)>) {
-        if (std::strcmp(name, name_b) == 0 &&
-            std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) != 0)
-          differ.push_back(name);
+        if (fa.id == fb.id && std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) != 0)
+          differ.push_back(fa.name);
       }
     });
   });

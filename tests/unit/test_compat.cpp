@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "io/snapshot.hpp"
+#include "io/ic_reader.hpp"
 #include "util/params.hpp"
 
 using namespace emden;

@@ -24,6 +24,7 @@
 
 #include "io/run_folder.hpp"
 #include "io/snapshot.hpp"
+#include "io/ic_reader.hpp"
 #include "util/errors.hpp"
 #include "test_files.hpp"
 

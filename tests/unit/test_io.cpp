@@ -21,6 +21,8 @@
 
 #include "ics/initial_conditions.hpp"
 #include "io/hdf5_util.hpp"
+#include "io/restart.hpp"
+#include "io/ic_reader.hpp"
 #include "io/snapshot.hpp"
 #include "util/params.hpp"
 #include "test_files.hpp"
@@ -401,6 +403,45 @@ TEST(IOSnapshot, RoundTripsEveryDatasetBitForBit) {
   EXPECT_TRUE(ic.box.periodic);
   EXPECT_EQ(ic.box.lo, meta.box.lo);
   EXPECT_EQ(ic.box.hi, meta.box.hi);
+}
+
+// The registry (sph/particles.hpp) is the one list: every field flagged kSnapshot is a
+// PartType0 dataset with its unit and description (gravity-only ones only with gravity),
+// no other dataset is written, and every field flagged kRestart is in /Restart.
+TEST(IOSnapshot, DatasetsAreTheRegistrysFields) {
+  TempDir tmp;
+  const std::size_t n = 33;
+  Particles p = random_particles(n, 5);
+  sensible_h(p, 3);
+  for (bool gravity : {false, true}) {
+    const std::string path = tmp.file(gravity ? "g.hdf5" : "s.hdf5");
+    write_snapshot(path, p, sample_meta(gravity, /*periodic=*/false));
+    H5File f(path);
+    std::size_t expected = 0;
+    for (const FieldInfo& fi : kFields) {
+      const bool want = fi.has(kSnapshot) && (gravity || !fi.has(kGravityOnly));
+      const std::string ds = std::string("PartType0/") + fi.dataset;
+      if (!fi.has(kSnapshot)) continue;
+      EXPECT_EQ(link_exists(f.id, ds), want) << ds << " gravity " << gravity;
+      if (!want) continue;
+      ++expected;
+      EXPECT_EQ(shape_of(f.id, ds), fi.components == 3 ? (std::vector<hsize_t>{n, 3}) : (std::vector<hsize_t>{n}))
+          << ds;
+      EXPECT_EQ(attr_string(f.id, ds, "Units"), fi.unit.text) << ds;
+      EXPECT_EQ(attr_string(f.id, ds, "Description"), fi.description) << ds;
+      EXPECT_EQ(attr_double(f.id, ds, "length_scaling"), fi.unit.l) << ds;
+    }
+    hid_t g = H5Gopen2(f.id, "PartType0", H5P_DEFAULT);
+    H5G_info_t info;
+    H5Gget_info(g, &info);
+    H5Gclose(g);
+    EXPECT_EQ(info.nlinks, expected) << "datasets outside the registry";
+  }
+  const std::string path = tmp.file("r.hdf5");
+  write_restart(path, p, sample_meta(true, false), RestartState{});
+  H5File f(path);
+  for (const FieldInfo& fi : kFields)
+    EXPECT_EQ(link_exists(f.id, std::string("Restart/") + fi.name), fi.has(kRestart)) << fi.name;
 }
 
 TEST(IOSnapshot, SmoothingLengthIsSupportTimesH) {

@@ -11,6 +11,7 @@
 #include "ics/initial_conditions.hpp"
 #include "integrate/simulation.hpp"
 #include "io/snapshot.hpp"
+#include "io/ic_reader.hpp"
 
 using namespace emden;
 namespace fs = std::filesystem;
