@@ -4,11 +4,12 @@
 
 #include <unistd.h>
 
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <filesystem>
-#include <iostream>
 #include <map>
 #include <string>
 #include <vector>
@@ -20,73 +21,183 @@
 #include "util/build_info.hpp"
 #include "util/params.hpp"
 #include "util/signals.hpp"
+#include "util/suggest.hpp"
 
 
 namespace {
+
+struct Cli {
+  std::string command;  // "run" or "ic"; empty for --version and --list-params
+  std::string params_file, output, restart;
+  std::vector<std::string> overrides;  // "key=value", in command-line order (--overwrite's too)
+  bool version = false, list_params = false;
+};
+
+// Help was asked for and has been printed: exit 0.
+struct HelpPrinted {};
 
 const char* kUsage =
     "usage:\n"
     "  emden run PARAMS.toml [--set KEY=VALUE]... [--restart FILE] [--overwrite]\n"
     "  emden run --restart FILE [--set KEY=VALUE]...   (the run's parameters from FILE)\n"
     "  emden ic PARAMS.toml -o FILE.hdf5 [--set KEY=VALUE]...\n"
-    "  emden --list-params      every parameter with its default, unit and meaning (markdown)\n"
-    "  emden --help | --version    (emden run --help, emden ic --help: one command's usage)\n"
-    "\n"
-    "--set section.key=value overrides one parameter (value in TOML syntax; anything that is\n"
-    "not valid TOML is taken as a string), e.g. --set time.end=0.5 --set output.dir=runs/x\n"
-    "Exit status: 0 done, 1 run failed, 2 bad input, 128+N after signal N (checkpoint written).\n";
-
+    "  emden --list-params | --help | --version\n";
 const char* kRunUsage =
     "usage: emden run PARAMS.toml [--set KEY=VALUE]... [--restart FILE] [--overwrite]\n"
-    "       emden run --restart FILE [--set KEY=VALUE]...\n"
-    "\n"
+    "       emden run --restart FILE [--set KEY=VALUE]...\n";
+const char* kIcUsage = "usage: emden ic PARAMS.toml -o FILE.hdf5 [--set KEY=VALUE]...\n";
+const char* kRunAbout =
     "Runs the problem PARAMS.toml describes, writing snapshots, energy.txt, summary.json and\n"
-    "restart files into output.dir.\n"
-    "  --set KEY=VALUE   override one parameter (TOML value), e.g. --set time.end=0.5; repeatable\n"
-    "  --restart FILE    continue from a restart file, with its parameters when no PARAMS.toml\n"
-    "                    is given; writes into FILE's folder unless --set output.dir is given;\n"
-    "                    the physics parameters must match the file's (the ic.* keys are the\n"
-    "                    file's); e.g. --set time.end=2 to run on\n"
-    "  --overwrite       replace another run's files in output.dir (= --set output.overwrite=true)\n"
-    "Exit status: 0 done, 1 run failed, 2 bad input, 128+N after signal N.\n";
-
-const char* kIcUsage =
-    "usage: emden ic PARAMS.toml -o FILE.hdf5 [--set KEY=VALUE]...\n"
-    "\n"
+    "restart files into output.dir.\n";
+const char* kIcAbout =
     "Writes the initial conditions PARAMS.toml describes (after any relaxation stage), with\n"
     "their densities and forces, to FILE.hdf5 in the snapshot layout; the file can be read back\n"
-    "with ic.generator = \"file\".\n"
-    "Exit status: 0 done, 1 failed, 2 bad input.\n";
+    "with ic.generator = \"file\".\n";
+const char* kSetHelp =
+    "--set section.key=value overrides one parameter (value in TOML syntax; anything that is\n"
+    "not valid TOML is taken as a string), e.g. --set time.end=0.5 --set output.dir=runs/x";
 
-struct Cli {
-  std::string command, params_file, output, restart;
-  std::vector<std::string> overrides;
-  bool help = false;
+// CLI11's help with emden's usage lines (CLI11's own would be "emden run [OPTIONS] [PARAMS.toml]"),
+// a command's long description after them (its short one is for the list of commands).
+class HelpFormatter : public CLI::Formatter {
+ public:
+  std::string make_description(const CLI::App* app) const override {
+    return app->get_parent() ? std::string() : CLI::Formatter::make_description(app);
+  }
+  std::string make_usage(const CLI::App* app, std::string) const override {
+    const std::string& n = app->get_name();
+    if (n == "run") return std::string(kRunUsage) + "\n" + kRunAbout;
+    if (n == "ic") return std::string(kIcUsage) + "\n" + kIcAbout;
+    return kUsage;
+  }
 };
+
+// The long and short names of app's options with their dashes ("--restart", "-o").
+std::vector<std::string> option_names(const CLI::App& app) {
+  std::vector<std::string> names;
+  for (const CLI::Option* o : app.get_options()) {
+    for (const auto& n : o->get_lnames()) names.push_back("--" + n);
+    for (const auto& n : o->get_snames()) names.push_back("-" + n);
+  }
+  return names;
+}
+
+std::string without_dashes(const std::string& s) { return s.substr(std::min(s.find_first_not_of('-'), s.size())); }
+
+// What to say after "unknown option 'OPT'": the nearest of app's options, else the command
+// that does take it, else where the help is.
+std::string unknown_option_hint(const std::string& arg, const CLI::App& app) {
+  const std::string opt = arg.substr(0, arg.find('='));  // (--restrat=FILE)
+  const std::vector<std::string> own = option_names(app);
+  std::vector<std::string> bare;  // (compared without dashes: "-o" is not a misspelt "-h")
+  for (const auto& n : own) bare.push_back(without_dashes(n));
+  const std::string near = emden::nearest_name(without_dashes(opt), bare);
+  for (std::size_t i = 0; i < own.size() && !near.empty(); ++i)
+    if (bare[i] == near) return " (did you mean '" + own[i] + "'?)";
+  const CLI::App* top = app.get_parent() ? app.get_parent() : &app;
+  for (const CLI::App* cmd : top->get_subcommands({}))
+    if (cmd != &app)
+      for (const auto& n : option_names(*cmd))
+        if (n == opt) return " (an option of 'emden " + cmd->get_name() + "')";
+  return std::string(" (try ") + (app.get_parent() ? "emden " + app.get_name() : "emden") + " --help)";
+}
+
+// Arguments CLI11 left over (it is told to allow them) are refused, an option first.
+void refuse_leftovers(const CLI::App& app) {
+  const std::vector<std::string> left = app.remaining();
+  for (const auto& a : left)
+    if (a.size() > 1 && a[0] == '-') throw emden::InputError("unknown option '" + a + "'" + unknown_option_hint(a, app));
+  if (left.empty()) return;
+  if (!app.get_parent()) {
+    std::vector<std::string> commands;
+    for (const CLI::App* cmd : app.get_subcommands({})) commands.push_back(cmd->get_name());
+    const std::string near = emden::did_you_mean(left[0], commands);
+    throw emden::InputError("unknown command '" + left[0] + "'" + (near.empty() ? " (try emden --help)" : near));
+  }
+  throw emden::InputError("unexpected argument '" + left[0] + "'");
+}
 
 Cli parse_cli(int argc, char** argv) {
   Cli c;
   if (argc < 2) throw emden::InputError("no command given (try emden --help)");
-  c.command = argv[1];
-  for (int i = 2; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* opt) -> std::string {
-      if (i + 1 >= argc) throw emden::InputError(std::string("option ") + opt + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--set") c.overrides.push_back(value("--set"));
-    else if (a.rfind("--set=", 0) == 0) c.overrides.push_back(a.substr(6));
-    else if (a == "--restart") c.restart = value("--restart");
-    else if (a == "-o" || a == "--output") c.output = value("-o");
-    else if (a == "--overwrite") c.overrides.push_back("output.overwrite=true");
-    else if (a == "--help" || a == "-h") c.help = true;
-    else if (!a.empty() && a[0] == '-') throw emden::InputError("unknown option '" + a + "' (try emden --help)");
-    else if (c.params_file.empty()) c.params_file = a;
-    else throw emden::InputError("unexpected argument '" + a + "'");
+  CLI::App app("Smoothed-particle hydrodynamics with self-gravity.", "emden");
+  app.formatter(std::make_shared<HelpFormatter>());
+  app.footer(std::string(kSetHelp) +
+             "\nExit status: 0 done, 1 run failed, 2 bad input, 128+N after signal N (checkpoint written).");
+  app.allow_extras();  // (refuse_leftovers)
+  app.require_subcommand(0, 1);
+  app.set_help_flag("-h,--help", "this help (emden run --help, emden ic --help: one command's)");
+  app.add_flag("--version", c.version, "the version and the build options");
+  app.add_flag("--list-params", c.list_params,
+               "every parameter with its type, default, unit and meaning (a markdown table)");
+
+  // --set and --overwrite are kept in command-line order: of two that set a key, the later wins.
+  auto add_set = [&c](CLI::App* cmd) {
+    cmd->add_option_function<std::string>(
+           "--set", [&c](const std::string& kv) { c.overrides.push_back(kv); },
+           "override one parameter (TOML value), e.g. --set time.end=0.5; repeatable")
+        ->type_name("KEY=VALUE")
+        ->trigger_on_parse();
+  };
+
+  CLI::App* run = app.add_subcommand("run", "run a simulation, or continue one from a restart file");
+  run->footer(std::string(kSetHelp) + "\nExit status: 0 done, 1 run failed, 2 bad input, 128+N after signal N.");
+  run->allow_extras();
+  run->set_help_flag("-h,--help", "this help");
+  run->add_option("PARAMS.toml", c.params_file, "the parameter file (not needed with --restart)")->type_name("");
+  add_set(run);
+  run->add_option("--restart", c.restart,
+                  "continue from a restart file, with its parameters when no PARAMS.toml\n"
+                  "is given; writes into FILE's folder unless --set output.dir is given;\n"
+                  "the physics parameters must match the file's (the ic.* keys are the\n"
+                  "file's); e.g. --set time.end=2 to run on")
+      ->type_name("FILE");
+  run->add_flag_callback(
+         "--overwrite", [&c] { c.overrides.push_back("output.overwrite=true"); },
+         "replace another run's files in output.dir (= --set output.overwrite=true)")
+      ->trigger_on_parse();
+
+  CLI::App* ic = app.add_subcommand("ic", "write only the initial conditions a parameter file describes");
+  ic->footer(std::string(kSetHelp) + "\nExit status: 0 done, 1 failed, 2 bad input.");
+  ic->allow_extras();
+  ic->set_help_flag("-h,--help", "this help");
+  ic->add_option("PARAMS.toml", c.params_file, "the parameter file")->type_name("");
+  ic->add_option("-o,--output", c.output, "the file to write")->type_name("FILE.hdf5");
+  add_set(ic);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    // (the help of the command it was given to)
+    std::fputs(app.help().c_str(), stdout);
+    throw HelpPrinted{};
+  } catch (const CLI::ParseError& e) {
+    // One line, in emden's words where it is an option without its value.
+    std::string what = e.what();
+    const auto colon = what.find(": 1 required");
+    if (colon != std::string::npos) what = "option " + what.substr(0, colon) + " needs a value";
+    else std::replace(what.begin(), what.end(), '\n', ' ');
+    throw emden::InputError(what);
   }
+  for (const CLI::App* cmd : {run, ic})
+    if (cmd->parsed()) c.command = cmd->get_name();
+  if (c.version || c.list_params) {
+    // (`--list-params FILE` would print the same table whatever FILE says)
+    const std::string flag = c.version ? "--version" : "--list-params";
+    std::vector<std::string> rest = app.remaining();
+    if (!c.command.empty()) rest.insert(rest.begin(), c.command);
+    if (c.version && c.list_params) rest.insert(rest.begin(), "--list-params");
+    if (!rest.empty()) throw emden::InputError(flag + " takes no other argument (got '" + rest[0] + "')");
+    return c;
+  }
+  refuse_leftovers(app);
+  for (const CLI::App* cmd : {run, ic})
+    if (cmd->parsed()) refuse_leftovers(*cmd);
+  if (c.command.empty()) throw emden::InputError("no command given (try emden --help)");
   // (`run --restart FILE` alone: the file holds the run's parameters)
-  if (c.params_file.empty() && !c.help && !(c.command == "run" && !c.restart.empty()))
+  if (c.params_file.empty() && !(c.command == "run" && !c.restart.empty()))
     throw emden::InputError("'" + c.command + "' needs a parameter file (or, to continue a run, --restart FILE)");
+  if (c.command == "ic" && c.output.empty()) throw emden::InputError("'ic' needs -o FILE.hdf5");
   return c;
 }
 
@@ -152,26 +263,16 @@ int main(int argc, char** argv) {
 namespace {
 int run_main(int argc, char** argv) {
   try {
-    if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
-    if (argc >= 2 && !std::strcmp(argv[1], "--version")) {
+    const Cli cli = parse_cli(argc, argv);
+    if (cli.version) {
       std::printf("emden %s (git %s)\ncompiler: %s\nbuild flags: %s, OpenMP %d, max threads %d, MPI %s\n",
                   emden::build_version(), emden::build_git_revision(), emden::build_compiler(),
                   emden::build_flags(), _OPENMP, omp_get_max_threads(),
                   emden::Comm::built_with_mpi() ? "yes" : "no");
       return 0;
     }
-    if (argc >= 2 && !std::strcmp(argv[1], "--list-params")) {
+    if (cli.list_params) {
       list_params();
-      return 0;
-    }
-    const Cli cli = parse_cli(argc, argv);
-    if (cli.command != "run" && cli.command != "ic")
-      throw emden::InputError("unknown command '" + cli.command + "' (try emden --help)");
-    if (cli.help) {
-      std::fputs(cli.command == "run" ? kRunUsage : kIcUsage, stdout);
       return 0;
     }
     // Until the run loop starts, SIGINT/SIGTERM/SIGHUP stop at once (nothing to save yet).
@@ -200,8 +301,6 @@ int run_main(int argc, char** argv) {
     }
 
     if (cli.command == "ic") {
-      if (cli.output.empty()) throw emden::InputError("'ic' needs -o FILE.hdf5");
-      if (!cli.restart.empty()) throw emden::InputError("'ic' does not take --restart");
       // Refuse an output that cannot be written before generating anything.
       namespace fs = std::filesystem;
       const fs::path out(cli.output);
@@ -236,6 +335,8 @@ int run_main(int argc, char** argv) {
     }
     tune_allocator(sim.particles().size());
     return sim.run();
+  } catch (const HelpPrinted&) {
+    return 0;
   } catch (const emden::InputError& e) {
     std::fprintf(stderr, "emden: error: %s\n", e.what());
     return 2;

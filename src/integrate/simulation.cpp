@@ -7,11 +7,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <sstream>
+
+#include <nlohmann/json.hpp>
 
 #include "parallel/comm.hpp"
 #include "util/signals.hpp"
@@ -602,51 +605,52 @@ void Simulation::write_summary(double wall_s) const {
 void Simulation::write_summary_file(double wall_s, const Energies& e, const double sent[5]) const {
   const fs::path path = fs::path(out_dir_) / "summary.json";
   const fs::path tmp = path.string() + ".tmp";
-  // JSON has no NaN or infinity: such values are written as null.
-  auto num = [](double v) {
-    std::ostringstream o;
-    if (std::isfinite(v)) o << std::setprecision(10) << v;
-    else o << "null";
-    return o.str();
+  // A measured number to 10 significant digits, as this file has always given them (a whole
+  // number without ".0"); JSON has no NaN or infinity: such values are written as null.
+  auto num = [](double v) -> nlohmann::ordered_json {
+    if (!std::isfinite(v)) return nullptr;
+    char text[32];
+    std::snprintf(text, sizeof text, "%.10g", v);
+    const double rounded = std::strtod(text, nullptr);
+    if (std::abs(rounded) < 9007199254740992.0 && rounded == std::trunc(rounded))  // (below 2^53: exact)
+      return static_cast<std::int64_t>(rounded);
+    return rounded;
   };
+  // (ordered: the keys in the order below, which readers of the file have seen)
+  nlohmann::ordered_json j;
+  j["steps"] = step_;
+  j["time"] = num(time_);
+  j["particles"] = domain_.global_count();
+  j["wall_s"] = num(wall_s);
+  j["particle_updates"] = particle_updates_;
+  j["updates_per_second"] = num(wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0);
+  j["threads"] = omp_get_max_threads();
+  j["ranks"] = domain_.comm().size();
+  j["exchange_bytes_received"] = num(domain_.bytes_received());
+  j["file_writers"] = domain_.comm().size();
+  j["peak_rss_bytes_per_rank"] = peak_rss_max_;
+  j["rss_bytes_at_end_per_rank"] = rss_end_max_;
+  j["rebalances"] = domain_.rebalances();
+  j["halo_bytes_sent"] = num(sent[0]);
+  j["tree_bytes_sent"] = num(sent[1]);
+  j["gravity_bytes_sent"] = num(sent[4]);
+  j["migration_bytes_sent"] = num(sent[2]);
+  j["gathered_bytes_sent"] = num(sent[3]);
+  j["h_iterations_per_particle"] =
+      num(density_solved_ ? static_cast<double>(h_iterations_) / static_cast<double>(density_solved_) : 0.0);
+  j["h_bisections"] = h_bisections_;
+  j["mean_neighbours"] = num(density_solved_ ? neighbours_sum_ / static_cast<double>(density_solved_) : 0.0);
+  j["individual_steps"] = individual_;
+  j["energy_rel_error_final"] = num(relative_energy_error(e));
+  j["energy_rel_error_max"] = num(e_rel_max_);
+  j["energy_warning"] = e_rel_max_ > kEnergyWarning;
+  j["energy_warning_threshold"] = num(kEnergyWarning);
+  j["run_id"] = run_id_;
+  j["phases"] = nlohmann::ordered_json::object();
+  for (const auto& [k, v] : phase_s_) j["phases"][k] = num(v);
   {
     std::ofstream out(tmp);
-    out << "{\n"
-        << "  \"steps\": " << step_ << ",\n"
-        << "  \"time\": " << num(time_) << ",\n"
-        << "  \"particles\": " << domain_.global_count() << ",\n"
-        << "  \"wall_s\": " << num(wall_s) << ",\n"
-        << "  \"particle_updates\": " << particle_updates_ << ",\n"
-        << "  \"updates_per_second\": " << num(wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0) << ",\n"
-        << "  \"threads\": " << omp_get_max_threads() << ",\n"
-        << "  \"ranks\": " << domain_.comm().size() << ",\n"
-        << "  \"exchange_bytes_received\": " << num(domain_.bytes_received()) << ",\n"
-        << "  \"file_writers\": " << domain_.comm().size() << ",\n"
-        << "  \"peak_rss_bytes_per_rank\": " << peak_rss_max_ << ",\n"
-        << "  \"rss_bytes_at_end_per_rank\": " << rss_end_max_ << ",\n"
-        << "  \"rebalances\": " << domain_.rebalances() << ",\n"
-        << "  \"halo_bytes_sent\": " << num(sent[0]) << ",\n"
-        << "  \"tree_bytes_sent\": " << num(sent[1]) << ",\n"
-        << "  \"gravity_bytes_sent\": " << num(sent[4]) << ",\n"
-        << "  \"migration_bytes_sent\": " << num(sent[2]) << ",\n"
-        << "  \"gathered_bytes_sent\": " << num(sent[3]) << ",\n"
-        << "  \"h_iterations_per_particle\": "
-        << num(density_solved_ ? static_cast<double>(h_iterations_) / static_cast<double>(density_solved_) : 0.0) << ",\n"
-        << "  \"h_bisections\": " << h_bisections_ << ",\n"
-        << "  \"mean_neighbours\": " << num(density_solved_ ? neighbours_sum_ / static_cast<double>(density_solved_) : 0.0) << ",\n"
-        << "  \"individual_steps\": " << (individual_ ? "true" : "false") << ",\n"
-        << "  \"energy_rel_error_final\": " << num(relative_energy_error(e)) << ",\n"
-        << "  \"energy_rel_error_max\": " << num(e_rel_max_) << ",\n"
-        << "  \"energy_warning\": " << (e_rel_max_ > kEnergyWarning ? "true" : "false") << ",\n"
-        << "  \"energy_warning_threshold\": " << num(kEnergyWarning) << ",\n"
-        << "  \"run_id\": \"" << run_id_ << "\",\n"
-        << "  \"phases\": {";
-    bool first = true;
-    for (const auto& [k, v] : phase_s_) {
-      out << (first ? "\n" : ",\n") << "    \"" << k << "\": " << num(v);
-      first = false;
-    }
-    out << "\n  }\n}\n";
+    out << j.dump(2) << "\n";
     out.flush();
     if (!out) {
       std::error_code ec;

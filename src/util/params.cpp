@@ -9,9 +9,35 @@
 
 #include <toml++/toml.h>
 
+#include "util/suggest.hpp"
+
 namespace emden {
 
 namespace {
+
+// The schema key a misspelt or misplaced KEY most likely means ("eos.gama" and "time.gamma":
+// "eos.gamma"), or "" when none is near.
+std::string nearest_param_key(const std::string& key) {
+  std::vector<std::string> keys;
+  for (const auto& s : param_schema()) keys.push_back(s.key);
+  std::string near = nearest_name(key, keys);
+  if (!near.empty()) return near;
+  // (a right name in the wrong section: the one key of that name, if there is one)
+  const std::string name = key.substr(key.find('.') + 1);
+  for (const auto& k : keys)
+    if (k.substr(k.find('.') + 1) == name) {
+      if (!near.empty()) return "";
+      near = k;
+    }
+  return near;
+}
+
+// "WHERE: unknown key 'KEY'", with the key it most likely means.
+InputError unknown_key(const std::string& where, const std::string& key) {
+  const std::string near = nearest_param_key(key);
+  return InputError((where.empty() ? "" : where + ": ") + "unknown key '" + key + "'" +
+                    (near.empty() ? "" : " (did you mean '" + near + "'?)"));
+}
 
 const char* type_name(ParamType t) {
   switch (t) {
@@ -98,7 +124,7 @@ Params::Params() {
 
 void Params::assign(const std::string& key, ParamValue v, const std::string& where) {
   const ParamSpec* s = find_param_spec(key);
-  if (!s) throw InputError(where + ": unknown key '" + key + "'");
+  if (!s) throw unknown_key(where, key);
   if (s->type == ParamType::String && !s->choices.empty()) {
     const auto& str = std::get<std::string>(v);
     bool ok = false;
@@ -156,7 +182,7 @@ Params Params::load(const std::string& file, const std::vector<std::string>& ove
       const std::string key = sect + "." + std::string(k.str());
       const std::string where = file + ":" + std::to_string(node.source().begin.line);
       const ParamSpec* s = find_param_spec(key);
-      if (!s) throw InputError(where + ": unknown key '" + key + "'");
+      if (!s) throw unknown_key(where, key);
       ParamValue v;
       if (!convert(node, s->type, v))
         throw InputError(where + ": key '" + key + "' must be " + type_name(s->type));
@@ -193,7 +219,7 @@ Params Params::from_literals(const std::string& file,
 
 void Params::set_literal(const std::string& key, const std::string& literal, const std::string& where) {
   const ParamSpec* s = find_param_spec(key);
-  if (!s) throw InputError(where + ": unknown key '" + key + "'");
+  if (!s) throw unknown_key(where, key);
   ParamValue v;
   if (parse_literal(*s, literal, v) != Parsed::Ok)
     throw InputError(where + ": parameter '" + key + "' = " + literal + " is not " + type_name(s->type));
@@ -208,7 +234,7 @@ void Params::set_override(const std::string& assignment) {
   const std::string key = assignment.substr(0, eq);
   const std::string text = assignment.substr(eq + 1);
   const ParamSpec* s = find_param_spec(key);
-  if (!s) throw InputError(where + ": unknown key '" + key + "'");
+  if (!s) throw unknown_key(where, key);
   ParamValue v;
   const Parsed r = parse_literal(*s, text, v);
   // (not valid TOML: the SPEC says it is taken as a string)
@@ -219,7 +245,7 @@ void Params::set_override(const std::string& assignment) {
 
 void Params::set(const std::string& key, const ParamValue& value) {
   const ParamSpec* s = find_param_spec(key);
-  if (!s) throw InputError("unknown key '" + key + "'");
+  if (!s) throw unknown_key("", key);
   ParamValue v = value;
   if (s->type == ParamType::Float && std::holds_alternative<std::int64_t>(v))
     v = static_cast<double>(std::get<std::int64_t>(v));
