@@ -11,18 +11,22 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <nlohmann/json.hpp>
+
 #include "test_files.hpp"
 #include "util/params.hpp"
+#include "util/suggest.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
 using emden_test::emden_bin;
+using emden_test::slurp;
 
 struct Result {
   int status = -1;
-  std::string err;
+  std::string err, out;
 };
 
 
@@ -43,15 +47,13 @@ class CLI : public ::testing::Test {
   }
 
   Result run(const std::string& args) {
-    const std::string errfile = dir_ + "/stderr.txt";
-    const std::string cmd = emden_bin() + " " + args + " >/dev/null 2>" + errfile;
+    const std::string errfile = dir_ + "/stderr.txt", outfile = dir_ + "/stdout.txt";
+    const std::string cmd = emden_bin() + " " + args + " >" + outfile + " 2>" + errfile;
     const int raw = std::system(cmd.c_str());
     Result r;
     r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-    std::ifstream in(errfile);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    r.err = ss.str();
+    r.err = slurp(errfile);
+    r.out = slurp(outfile);
     return r;
   }
 
@@ -302,4 +304,141 @@ TEST_F(CLI, AWholeNumberWrittenAsAFloatIsAnInteger) {
   const std::string g = write("q.toml", "[ic]\nparticles = 2.5\n");
   expect_bad_input(run("run " + g), {g + ":2", "ic.particles", "integer"});
   expect_bad_input(run("run " + f + " --set ic.particles=1000.5"), {"--set", "ic.particles"});
+}
+
+TEST_F(CLI, UnknownOptionsAndStrayArgumentsAreRefused) {
+  // Exit 2 before any work: nothing is written into output.dir.
+  const std::string f = write("p.toml", good_params());
+  expect_bad_input(run("run " + f + " --bogus"), {"unknown option '--bogus'", "emden run --help"});
+  expect_bad_input(run("run " + f + " -o " + dir_ + "/foo.hdf5"), {"unknown option '-o'", "emden ic"});
+  expect_bad_input(run("run " + f + " extra"), {"unexpected argument 'extra'"});
+  expect_bad_input(run("run " + f + " --restart"), {"--restart", "needs a value"});
+  expect_bad_input(run("ic " + f + " -o " + dir_ + "/ic.hdf5 --restart x.hdf5"), {"unknown option '--restart'"});
+  expect_bad_input(run("ic " + f + " -o " + dir_ + "/ic.hdf5 " + f), {"unexpected argument '" + f + "'"});
+  expect_bad_input(run("--list-params " + f), {"--list-params", f});
+  expect_bad_input(run("--version run " + f), {"--version", "run"});
+  expect_bad_input(run("--bogus"), {"unknown option '--bogus'", "emden --help"});
+  EXPECT_FALSE(fs::exists(dir_ + "/out"));
+  EXPECT_FALSE(fs::exists(dir_ + "/foo.hdf5"));
+  EXPECT_FALSE(fs::exists(dir_ + "/ic.hdf5"));
+}
+
+TEST_F(CLI, AMisspeltOptionOrCommandNamesTheNearestOne) {
+  const std::string f = write("p.toml", good_params());
+  expect_bad_input(run("run " + f + " --restrat " + dir_ + "/r.hdf5"), {"'--restrat'", "did you mean '--restart'?"});
+  expect_bad_input(run("run " + f + " --restrat=" + dir_ + "/r.hdf5"), {"did you mean '--restart'?"});
+  expect_bad_input(run("run " + f + " --ovewrite"), {"'--ovewrite'", "did you mean '--overwrite'?"});
+  expect_bad_input(run("ic " + f + " --sett ic.seed=3 -o " + dir_ + "/ic.hdf5"), {"did you mean '--set'?"});
+  expect_bad_input(run("rn " + f), {"unknown command 'rn'", "did you mean 'run'?"});
+  // Nothing near: no guess ("-o" is not a misspelt "-h").
+  for (const auto& args : {"run " + f + " -o x.hdf5", "run " + f + " --frobnicate", "frobnicate " + f}) {
+    const Result r = run(args);
+    expect_bad_input(r, {});
+    EXPECT_EQ(r.err.find("did you mean"), std::string::npos) << r.err;
+  }
+}
+
+TEST_F(CLI, AMisspeltParameterKeyNamesTheNearestKey) {
+  // In a file (its line, as before) and in --set alike.
+  const std::string f = write("p.toml", "[ic]\ngenerator = \"uniform\"\n\n[time]\nends = 0.5\n");
+  expect_bad_input(run("run " + f), {f + ":5", "unknown key 'time.ends'", "did you mean 'time.end'?"});
+  const std::string g = write("q.toml", "[eos]\ngama = 1.4\n");
+  expect_bad_input(run("run " + g), {g + ":2", "'eos.gama'", "did you mean 'eos.gamma'?"});
+  const std::string ok = write("ok.toml", good_params());
+  expect_bad_input(run("run " + ok + " --set time.ends=1"), {"--set time.ends=1", "did you mean 'time.end'?"});
+  expect_bad_input(run("run " + ok + " --set eos.gama=1.4"), {"--set", "did you mean 'eos.gamma'?"});
+  // The right name in the wrong section.
+  expect_bad_input(run("run " + ok + " --set time.gamma=1.4"), {"did you mean 'eos.gamma'?"});
+  // Nothing near: no guess.
+  const Result r = run("run " + ok + " --set eos.zzzzzzzz=1");
+  expect_bad_input(r, {"unknown key 'eos.zzzzzzzz'"});
+  EXPECT_EQ(r.err.find("did you mean"), std::string::npos) << r.err;
+  // The same through the library.
+  try {
+    emden::Params::load(g);
+    ADD_FAILURE() << "eos.gama accepted";
+  } catch (const emden::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("did you mean 'eos.gamma'?"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Suggest, EditDistanceAndNearestName) {
+  EXPECT_EQ(emden::edit_distance("restrat", "restart"), 1u);  // (a swap is one edit)
+  EXPECT_EQ(emden::edit_distance("time.ends", "time.end"), 1u);
+  EXPECT_EQ(emden::edit_distance("", "abc"), 3u);
+  EXPECT_EQ(emden::edit_distance("kitten", "sitting"), 3u);
+  const std::vector<std::string> names = {"set", "restart", "overwrite", "h", "help"};
+  EXPECT_EQ(emden::nearest_name("restrat", names), "restart");
+  EXPECT_EQ(emden::nearest_name("o", names), "");  // (one character: no room for an edit)
+  EXPECT_EQ(emden::nearest_name("frobnicate", names), "");
+  EXPECT_EQ(emden::did_you_mean("sett", names), " (did you mean 'set'?)");
+  EXPECT_EQ(emden::did_you_mean("xyz", names), "");
+}
+
+TEST_F(CLI, HelpOfEachCommandNamesItsOptions) {
+  const Result top = run("--help");
+  EXPECT_EQ(top.status, 0) << top.err;
+  EXPECT_EQ(top.err, "");
+  for (const char* s : {"emden run PARAMS.toml", "emden ic PARAMS.toml -o FILE.hdf5", "--list-params", "--version",
+                        "Exit status"})
+    EXPECT_NE(top.out.find(s), std::string::npos) << s << " not in:\n" << top.out;
+  const Result r = run("run --help");
+  EXPECT_EQ(r.status, 0) << r.err;
+  for (const char* s : {"usage: emden run", "--set KEY=VALUE", "--restart FILE", "--overwrite", "summary.json"})
+    EXPECT_NE(r.out.find(s), std::string::npos) << s << " not in:\n" << r.out;
+  EXPECT_EQ(r.out.find("-o,--output"), std::string::npos) << r.out;
+  const Result i = run("ic -h");
+  EXPECT_EQ(i.status, 0) << i.err;
+  for (const char* s : {"usage: emden ic", "-o,--output FILE.hdf5", "--set KEY=VALUE"})
+    EXPECT_NE(i.out.find(s), std::string::npos) << s << " not in:\n" << i.out;
+  EXPECT_EQ(i.out.find("--restart"), std::string::npos) << i.out;
+  // --list-params: the README's table, one row per key.
+  const Result l = run("--list-params");
+  EXPECT_EQ(l.status, 0) << l.err;
+  EXPECT_EQ(l.out.rfind("| key | type | default | unit | meaning |\n", 0), 0u) << l.out;
+  EXPECT_EQ(static_cast<std::size_t>(std::count(l.out.begin(), l.out.end(), '\n')), emden::param_schema().size() + 2);
+}
+
+TEST_F(CLI, SetAndOverwriteApplyInCommandLineOrder) {
+  // Of two that set one key the later wins (--overwrite is --set output.overwrite=true).
+  const std::string f = write("p.toml", good_params());
+  ASSERT_EQ(run("run " + f).status, 0);
+  expect_bad_input(run("run " + f + " --overwrite --set output.overwrite=false"), {"output.dir"});
+  const Result r = run("run " + f + " --set output.overwrite=false --overwrite --set=time.end=0.0");
+  EXPECT_EQ(r.status, 0) << r.err;
+}
+
+TEST_F(CLI, SummaryJsonParsesWithItsKeysInOrder) {
+  const std::string f = write("p.toml", good_params());
+  const Result r = run("run " + f);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string text = slurp(dir_ + "/out/summary.json");
+  nlohmann::ordered_json j;
+  ASSERT_NO_THROW(j = nlohmann::ordered_json::parse(text)) << text;
+  ASSERT_TRUE(j.is_object()) << text;
+  const std::vector<std::string> keys = {
+      "steps", "time", "particles", "wall_s", "particle_updates", "updates_per_second", "threads", "ranks",
+      "exchange_bytes_received", "file_writers", "peak_rss_bytes_per_rank", "rss_bytes_at_end_per_rank",
+      "rebalances", "halo_bytes_sent", "tree_bytes_sent", "gravity_bytes_sent", "migration_bytes_sent",
+      "gathered_bytes_sent", "h_iterations_per_particle", "h_bisections", "mean_neighbours", "individual_steps",
+      "energy_rel_error_final", "energy_rel_error_max", "energy_warning", "energy_warning_threshold", "run_id",
+      "phases"};
+  std::vector<std::string> got;
+  for (const auto& [k, v] : j.items()) got.push_back(k);
+  EXPECT_EQ(got, keys) << text;
+  EXPECT_TRUE(j["steps"].is_number_integer()) << text;
+  EXPECT_EQ(j["steps"], 0) << text;
+  EXPECT_TRUE(j["particles"].is_number_integer() && j["particles"] > 0) << text;  // (about ic.particles = 512)
+  EXPECT_EQ(j["time"], 0) << text;
+  EXPECT_TRUE(j["wall_s"].is_number()) << text;
+  EXPECT_TRUE(j["individual_steps"].is_boolean()) << text;
+  EXPECT_EQ(j["energy_warning"], false) << text;
+  EXPECT_EQ(j["energy_warning_threshold"], 0.01) << text;
+  EXPECT_TRUE(j["run_id"].is_string()) << text;
+  ASSERT_TRUE(j["phases"].is_object()) << text;
+  for (const auto& [k, v] : j["phases"].items()) EXPECT_TRUE(v.is_number()) << k << " in " << text;
+  // The layout scripts grep for: two-space indents, "key": value, one key a line.
+  EXPECT_NE(text.find("\n  \"energy_warning\": false,\n"), std::string::npos) << text;
+  EXPECT_EQ(text.back(), '\n');
+  EXPECT_FALSE(fs::exists(dir_ + "/out/summary.json.tmp"));
 }
