@@ -172,10 +172,11 @@ Cli parse_cli(int argc, char** argv) {
     std::fputs(app.help().c_str(), stdout);
     throw HelpPrinted{};
   } catch (const CLI::ParseError& e) {
-    // One line, in emden's words where it is an option without its value.
+    // One line, in emden's words for an option without its value or given twice.
     std::string what = e.what();
-    const auto colon = what.find(": 1 required");
-    if (colon != std::string::npos) what = "option " + what.substr(0, colon) + " needs a value";
+    const std::string name = what.substr(0, what.find(':'));
+    if (what.find(": 1 required") != std::string::npos) what = "option " + name + " needs a value";
+    else if (what.find(": At Most 1 required") != std::string::npos) what = "option " + name + " is given more than once";
     else std::replace(what.begin(), what.end(), '\n', ' ');
     throw emden::InputError(what);
   }

@@ -313,6 +313,7 @@ TEST_F(CLI, UnknownOptionsAndStrayArgumentsAreRefused) {
   expect_bad_input(run("run " + f + " -o " + dir_ + "/foo.hdf5"), {"unknown option '-o'", "emden ic"});
   expect_bad_input(run("run " + f + " extra"), {"unexpected argument 'extra'"});
   expect_bad_input(run("run " + f + " --restart"), {"--restart", "needs a value"});
+  expect_bad_input(run("run --restart a.hdf5 --restart b.hdf5"), {"--restart", "more than once"});
   expect_bad_input(run("ic " + f + " -o " + dir_ + "/ic.hdf5 --restart x.hdf5"), {"unknown option '--restart'"});
   expect_bad_input(run("ic " + f + " -o " + dir_ + "/ic.hdf5 " + f), {"unexpected argument '" + f + "'"});
   expect_bad_input(run("--list-params " + f), {"--list-params", f});
