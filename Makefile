@@ -10,7 +10,8 @@ PKGS     := hdf5-serial gsl fftw3 eigen3 tomlplusplus
 
 DEB_PACKAGES := g++ make pkg-config libopenmpi-dev openmpi-bin libhdf5-dev libhdf5-openmpi-dev libgsl-dev libfftw3-dev libeigen3-dev \
                 libtomlplusplus-dev libgtest-dev python3-numpy python3-h5py python3-scipy \
-                python3-matplotlib python3-yt paraview python3-paraview ffmpeg
+                python3-matplotlib python3-yt paraview python3-paraview ffmpeg \
+                python3-sphinx python3-myst-parser furo
 
 GIT_REV  := $(shell git rev-parse --short HEAD 2>/dev/null || echo unknown)$(shell git diff --quiet HEAD -- src 2>/dev/null || echo -modified)
 VERSION  := 0.1.0
@@ -50,7 +51,7 @@ REL_LIB_OBJ := $(LIB_SRC:%.cpp=$(REL)/%.o)
 SAN_LIB_OBJ := $(LIB_SRC:%.cpp=$(SAN)/%.o)
 MPI_LIB_OBJ := $(LIB_SRC:%.cpp=$(MPIB)/%.o)
 
-.PHONY: FORCE all deps test unit validation mpi-test demo bench sanitize clean params-table
+.PHONY: FORCE all deps test unit validation mpi-test demo bench sanitize clean params-table docs
 
 all: bin/emden
 
@@ -140,6 +141,7 @@ validation: bin/emden
 	PYTHON=$(PYTHON) OMP_WAIT_POLICY=PASSIVE bash tests/validation/run_all.sh
 
 test: bin/emden $(REL)/unit_tests
+	$(MAKE) --no-print-directory docs
 	$(MAKE) --no-print-directory unit
 	$(MAKE) --no-print-directory validation
 	$(MAKE) --no-print-directory mpi-test
@@ -171,6 +173,15 @@ bench: bin/emden $(REL)/bench_emden $(if $(HAVE_MPICXX),$(MPIB)/emden)
 
 params-table: bin/emden
 	./bin/emden --list-params
+
+# The user manual (docs/, Sphinx with MyST Markdown and the furo theme) into build/docs; any
+# warning fails the build.  The parameter reference is generated from the binary's schema
+# (bin/emden --list-params) into build/docs-gen, which docs/parameters.md includes.
+SPHINX ?= /usr/bin/sphinx-build
+docs: bin/emden
+	$(PYTHON) docs/gen_params.py ./bin/emden build/docs-gen/parameters.md
+	$(SPHINX) -W --keep-going -q -b html docs build/docs
+	@echo "docs: build/docs/index.html"
 
 clean:
 	rm -rf build bin
