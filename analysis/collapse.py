@@ -15,7 +15,7 @@ t = 0, 0.5, 0.7 or 1, 0.8, 1.5, 3), written by analysis/lagrangian1d.py with 400
 2. Density against radius (log-log, centred on the centre of mass) before, at and after
    the bounce: SPH particles and the 1D solution's profile at the same times
    (PNG RUN_DIR/collapse_profiles.png).
-3. A one-line verdict against the documented bounds (README, Validation):
+3. A one-line verdict against the documented bounds (docs/validation.md):
      energy conservation  max |E_tot - E_tot(0)| / |E_tot(0)| <= --max-energy-error
                           (4e-3 with block time steps, the default: they conserve to
                           1-2e-3 at N = 5000-1e4 over the collapse, bounce and

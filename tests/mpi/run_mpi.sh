@@ -2,7 +2,7 @@
 # MPI tests (make mpi-test, part of make test): runs on 1, 2 and 4 ranks (--oversubscribe
 # on a 2-core machine) must give bitwise the results of the OpenMP binary: energy.txt byte
 # for byte and every dataset of every snapshot and restart file bit for bit
-# (tests/mpi/compare_runs.py).  README, "Running on several processes (MPI)".
+# (tests/mpi/compare_runs.py).  docs/mpi.md and docs/validation.md, "MPI tests".
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 PYTHON=${PYTHON:-/usr/bin/python3}

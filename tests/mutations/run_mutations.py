@@ -23,7 +23,7 @@ import time
 
 # name, file, original text, mutated text, what the bug is
 MUTATIONS = [
-    # --- the five of the README
+    # --- five basic ones: grad-h, zeta, the switch, the Courant step, the EOS
     ("omega_sign", "src/sph/hydro.cpp",
      "const double omega = 1.0 + h / (3.0 * rho) * drho_dh;",
      "const double omega = 1.0 - h / (3.0 * rho) * drho_dh;",

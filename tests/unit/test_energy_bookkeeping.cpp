@@ -36,7 +36,7 @@ TEST(EnergyBookkeeping, BarotropicCloudConservesEnergyWithTheLostHeating) {
   // Supersonic turbulence dissipates a good part of its kinetic energy by t = 0.2.
   EXPECT_GT(lost, 0.05 * e0.kin);
   // Conserved to the leapfrog's O(dt^2) error: 1e-3 of |E_pot|, the bound used for every
-  // self-gravitating run (README, Validation).
+  // self-gravitating run (docs/validation.md).
   EXPECT_LT(std::abs(e1.tot + lost - e0.tot), 1e-3 * std::abs(e0.pot));
   // E_therm follows u(rho) = int P / rho^2 drho: it changes, but not by the lost heating.
   EXPECT_GT(std::abs(e1.tot - e0.tot), 10 * std::abs(e1.tot + lost - e0.tot));

@@ -44,7 +44,7 @@ Params box_params() {
 }  // namespace
 
 // dt = min_i min(C h_i / vsig_i, f sqrt(h_i / |a_i|), f_u u_i / |du_i/dt| (du/dt < 0)), dt_max
-// (README, "Time integration"), computed here from the particle arrays for four settings in
+// (docs/physics.md, "Time steps"), computed here from the particle arrays for four settings in
 // which a different criterion decides.
 TEST(TimeStep, MatchesHandComputedCriteria) {
   struct Setting {

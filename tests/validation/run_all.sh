@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Validation tests: run the test problems at small N and compare with analytic or
 # independent solutions.  Bounds come from analytic estimates or two-resolution convergence
-# checks, each said where it is set (README, "Validation").
+# checks, each said where it is set (docs/validation.md).
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 PYTHON=${PYTHON:-/usr/bin/python3}
@@ -230,14 +230,32 @@ yt_reads() {
     $PYTHON analysis/check_yt.py "$OUT/evrard/snapshot_0001.hdf5" --out "$OUT/yt_evrard.png"
 }
 
-readme_params() {
-  # The README's parameter table is the one the code prints.
+docs_params() {
+  # The manual's parameter reference (docs/parameters.md includes the page docs/gen_params.py
+  # writes from --list-params, as make docs does) holds every row of --list-params: each key
+  # with its type, default and unit.
   $EMDEN --list-params >"$OUT/params_table.md" &&
-    sed -n '/<!-- parameter table/,/<!-- end of parameter table/p' README.md | sed '1d;$d' >"$OUT/readme_table.md" &&
-    diff "$OUT/params_table.md" "$OUT/readme_table.md"
+    $PYTHON docs/gen_params.py "$EMDEN" "$OUT/parameters.md" &&
+    grep -q 'include} ../build/docs-gen/parameters.md' docs/parameters.md &&
+    $PYTHON - "$OUT/params_table.md" "$OUT/parameters.md" <<'PY'
+import re, sys
+sys.path.insert(0, "docs")
+from gen_params import escape
+rows = [l for l in open(sys.argv[1]).read().splitlines()[2:] if l.startswith("| `")]
+page = open(sys.argv[2]).read()
+missing = []
+for row in rows:
+    key, typ, default, unit = [c.strip() for c in row.split("|")[1:5]]
+    want = r"^\| %s \| %s \| %s \| *%s *\|" % tuple(re.escape(c) for c in (key, typ, default, escape(unit)))
+    if not re.search(want, page, re.M):
+        missing.append(key)
+print("docs_params: %d parameters, %d missing from the reference%s"
+      % (len(rows), len(missing), (": " + " ".join(missing)) if missing else ""))
+sys.exit(1 if missing or not rows else 0)
+PY
 }
 
-check readme_params readme_params
+check docs_params docs_params
 check sod sod
 check sedov sedov
 check evrard_energy evrard
