@@ -47,7 +47,7 @@ def write_snapshot(path, pos, vel, mass, u, rho, pressure, time, box_size=0.0,
                    units=None, ids=None, extra_header=None, box_min=None, box_max=None):
     """Write one snapshot in SPEC's layout (all datasets float64, IDs uint64).
 
-    Mirrors src/io/snapshot.cpp: uint32 particle counts, fixed-length string
+    Mirrors src/io/layout.cpp: uint32 particle counts, fixed-length string
     attributes, Kernel/KernelSupportRatio, BoxMin/BoxMax for a periodic box
     (box_min defaults to 0, box_max to box_min + box_size), Units with
     UnitTime_in_s and UnitEnergy_in_cgs.

@@ -1,6 +1,6 @@
 // The particles, the region they live in and the one octree that serves both the
 // neighbour search and gravity, and, on several MPI ranks, how the particles are spread over
-// them ("Distributed state" below; README, "Running on several processes").
+// them ("Distributed state" below; docs/mpi.md).
 #pragma once
 
 #include <cstddef>

@@ -86,8 +86,7 @@ void write_collectively(const std::string& path, const std::string& tmp, const c
   const std::string head = path + ": cannot write " + what + ": ";
   // A collective file whose data went in but whose closing metadata flush fails on one rank
   // (a disk filled up just then) hangs the ranks inside HDF5: refuse a write that would not
-  // fit.  Another process filling the disk during the write remains a risk (README,
-  // "Running on several processes").
+  // fit.  Another process filling the disk during the write remains a risk (docs/mpi.md, "Errors and signals").
   std::string err;
   if (w.root()) err = check_free_space(tmp, data_bytes);
   err = h5::first_error(err, w);

@@ -5,7 +5,7 @@
 // (groups, attributes, dataset shapes) and writes its own rows [row_begin, row_end) of each
 // per-particle dataset; the file holds the same layout and data as one process writes, so every
 // reader (and a serial build) reads it unchanged.  Rows are split evenly over the ranks
-// (every rank holds every particle: README, "Running on several processes").
+// (every rank holds every particle: docs/mpi.md).
 #pragma once
 
 #include <cstddef>

@@ -63,7 +63,7 @@ class Id {
   bool valid() const { return id_ >= 0; }
   void reset() noexcept;
   // Gives the identifier up unclosed (a collective file whose write failed: see
-  // write_atomically in snapshot.cpp).
+  // write_atomically in atomic_write.cpp).
   hid_t release() noexcept {
     const hid_t id = id_;
     id_ = -1;

@@ -1,7 +1,7 @@
 // The processes of a run and what they exchange (MPI when built with `make MPI=1`,
 // EMDEN_MPI defined; otherwise one process and every call a no-op or a copy).
 //
-// emden's MPI design (README, "Running on several processes"): every rank holds every
+// emden's MPI design (docs/mpi.md): every rank holds every
 // particle and builds the same octree from the same keys; the expensive loops (density
 // and h, gravity, forces) are divided along the Morton curve into one contiguous piece per
 // rank, and after each loop the ranks all-gather what the others computed.  Each

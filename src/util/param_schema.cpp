@@ -1,6 +1,6 @@
 // The complete list of run-time parameters, their types, defaults and units.
 // Adding a key here makes it readable from TOML, settable with --set, listed by
-// `emden --list-params` (the README table) and stored in every snapshot.
+// `emden --list-params` (the manual's parameter reference, docs/parameters.md) and stored in every snapshot.
 #include "util/params.hpp"
 
 namespace emden {

@@ -1,5 +1,5 @@
 // Run-time parameters: one TOML file (plus --set overrides) checked against a single
-// schema.  The schema is the only list of keys: the reader, the README table
+// schema.  The schema is the only list of keys: the reader, the manual's parameter reference
 // (`emden --list-params`) and the HDF5 `Parameters` group all come from it.
 #pragma once
 
@@ -24,7 +24,7 @@ struct ParamSpec {
   ParamType type;
   std::string default_value;  // TOML literal, e.g. "1.4", "true", "\"cubic\""
   std::string unit;           // "code length", "-" for dimensionless, "" for none
-  std::string doc;            // one sentence for the README
+  std::string doc;            // one sentence for the parameter reference
   std::vector<std::string> choices = {};  // allowed values of a string key (empty: any)
   double min = -1e300;        // inclusive numeric bounds
   double max = 1e300;

@@ -393,7 +393,7 @@ TEST_F(CLI, HelpOfEachCommandNamesItsOptions) {
   for (const char* s : {"usage: emden ic", "-o,--output FILE.hdf5", "--set KEY=VALUE"})
     EXPECT_NE(i.out.find(s), std::string::npos) << s << " not in:\n" << i.out;
   EXPECT_EQ(i.out.find("--restart"), std::string::npos) << i.out;
-  // --list-params: the README's table, one row per key.
+  // --list-params: the manual's parameter reference, one row per key.
   const Result l = run("--list-params");
   EXPECT_EQ(l.status, 0) << l.err;
   EXPECT_EQ(l.out.rfind("| key | type | default | unit | meaning |\n", 0), 0u) << l.out;

@@ -1,4 +1,4 @@
-// Files for and from other codes (src/io/snapshot.cpp): the IC reader converts a file's
+// Files for and from other codes (src/io/layout.cpp, src/io/ic_reader.cpp): the IC reader converts a file's
 // units (a cgs GADGET/SWIFT file) into code units or refuses, emden ic's open-boundary
 // files fit SWIFT's [0, BoxSize)^3 and read back at the original positions, and the
 // attributes pynbody and SWIFT read are there.

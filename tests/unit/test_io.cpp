@@ -1,4 +1,4 @@
-// Snapshot, initial-condition and restart files (src/io/snapshot.cpp).
+// Snapshot, initial-condition and restart files (src/io/: layout, snapshot, ic_reader, restart).
 // Files are inspected with the HDF5 C API directly, independently of src/io's helpers,
 // and foreign GADGET-style files are written here by hand.
 #include <gtest/gtest.h>
@@ -533,7 +533,7 @@ TEST(IOSnapshot, HeaderUnitsParametersAndCodeFollowSpec) {
   EXPECT_EQ(attr_double(F, "Parameters", "time.end"), -3e-05);
 
   // Code
-  // (Values come from the Makefile when snapshot.cpp was compiled, which may predate
+  // (Values come from the Makefile when layout.cpp was compiled, which may predate
   // this test's object: only check they are filled in.)
   for (const char* k : {"Version", "GitRevision", "Compiler", "BuildFlags"})
     EXPECT_FALSE(attr_string(F, "Code", k).empty()) << k;
