@@ -401,6 +401,17 @@ void Domain::refit_distributed(double support_ratio) {
   tree_.refit_internal();
 }
 
+void Domain::allgather_leaf_values(std::vector<double>& per_leaf, int per, Comm::Traffic kind) const {
+  const int K = comm_.size();
+  std::vector<long long> counts(K);
+  for (int r = 0; r < K; ++r) counts[r] = static_cast<long long>(leaf_piece_[r + 1] - leaf_piece_[r]) * per;
+  const auto first = per_leaf.begin() + static_cast<std::ptrdiff_t>(leaf_piece_[comm_.rank()]) * per;
+  const auto last = per_leaf.begin() + static_cast<std::ptrdiff_t>(leaf_piece_[comm_.rank() + 1]) * per;
+  std::vector<double> mine(first, last);
+  comm_.allgatherv(mine.data(), counts, per_leaf.data());
+  comm_.count_sent(kind, 8.0 * static_cast<double>(mine.size()) * (K - 1));
+}
+
 void Domain::fetch_halo(const std::vector<int>& want, FieldSet fields) {
   if (!distributed_) return;  // (one process: everything is held)
   const int K = comm_.size(), me = comm_.rank();

@@ -108,6 +108,10 @@ class Domain {
   // Bounding boxes and supports again (positions or h changed): own leaves here, the
   // others' all-gathered, the rest from the children.
   void refit_distributed(double support_ratio);
+  // Per-leaf values (per doubles for each leaf of tree().leaves(), in order) of which this
+  // rank computed its own leaves' [own_leaf_begin(), own_leaf_end()): every leaf's, from
+  // their owners, on every rank (collective; counted as `kind` traffic).
+  void allgather_leaf_values(std::vector<double>& per_leaf, int per, Comm::Traffic kind) const;
   // Halo: the particles of the given nodes (absent here: every leaf below them) fetched
   // from their owners, the registry's `fields` set, the rest default; the tree's view
   // updated.  Collective: every rank calls it (with its own list).

@@ -16,6 +16,7 @@
 #include "gravity/gravity.hpp"
 #include "sph/eos.hpp"
 #include "sph/hydro.hpp"
+#include "util/exact_sum.hpp"
 #include "util/phase_timer.hpp"
 
 namespace emden {
@@ -25,6 +26,9 @@ std::string negative_u_report(const Particles& p, const std::vector<std::size_t>
 // RunFailure with that report if any particle has u < 0 (on every rank: the report of the
 // lowest rank that has one).
 void throw_if_negative_u(const Particles& p, const Comm& comm);
+
+// The particles one force computation updates and the halo it has fetched (propagator.cpp).
+class ForceScope;
 
 class Propagator {
  public:
@@ -51,24 +55,37 @@ class Propagator {
   BlockStepReport block_step(Domain& d, BlockTimeline& tl, const BlockSettings& bs, DensityStats& stats) const;
 
  private:
+  // ---- the force pipeline, for one process and for many ranks alike
+  // density -> switch -> gravity -> forces of every particle (act = nullptr, a global step
+  // of length dt_prev) or of the active ones, whose steps end at integer time ti (the halo's
+  // active flags).  On a distributed domain each rank computes its own particles, with the
+  // halo fetched in passes as the loops' walks need it and the tree's boxes and moments
+  // from the leaves' owners.
+  void compute_forces(Domain& d, const ActiveSet* act, std::int64_t ti, double dt_prev, DensityStats& stats) const;
+  void density_stage(Domain& d, ForceScope& scope, double dt_prev, DensityStats& stats) const;
+  void switch_stage(Domain& d, const ActiveSet* act, double dt_prev, DensityStats& stats) const;
+  void gravity_stage(Domain& d, ForceScope& scope) const;
+  void hydro_forces_stage(Domain& d, ForceScope& scope) const;
   void check_support_fits_box(const Domain& d) const;
-  // density -> switch -> gravity -> forces for every particle (act = nullptr, global
-  // step dt_prev) or the active ones, each loop divided between the ranks (Domain) and
-  // followed by the exchange of its results.
-  void divided_forces(Domain& d, const ActiveSet* act, double dt_prev, DensityStats& stats) const;
   void check_density(const DensityStats& stats) const;
-  // divided_forces on a distributed domain (Domain::distributed): each rank its own
-  // particles, with the halo fetched as the loops' walks need it (in passes), the tree's
-  // boxes and moments from the leaves' owners.  ti: the integer time the active particles'
-  // steps end at (the halo's active flags).
-  void distributed_forces(Domain& d, ActiveSet* act, std::int64_t ti, double dt_prev, DensityStats& stats) const;
+
+  // ---- the block step's stages (block_step)
+  void open_steps(Domain& d, BlockTimeline& tl, const BlockSettings& bs, ExactSum& lost) const;
+  void refuse_collapsed_steps(const Domain& d, const BlockTimeline& tl, const BlockSettings& bs) const;
+  void drift_to(Domain& d, const BlockTimeline& tl, std::int64_t ti1) const;
+  void sync_tree(Domain& d, BlockTimeline& tl, const BlockSettings& bs, std::int64_t ti1, BlockStepReport& rep) const;
+  void close_steps(Domain& d, const BlockTimeline& tl, const BlockSettings& bs, const std::vector<unsigned char>& which,
+                   ExactSum& lost) const;
+  // The limiter on the new steps, waking up the particles whose steps are too long for a
+  // neighbour's new one; returns how many it woke (over every rank).
+  std::size_t limit_and_wake(Domain& d, const BlockTimeline& tl, const BlockSettings& bs, std::int64_t ti1,
+                             DensityStats& stats, ExactSum& lost) const;
   // One round of the limiter: step_arrays().cap from the sweep of step_arrays().source
   // (limiter_sweep; collective on a distributed domain).
   void limiter_caps(Domain& d, int levels) const;
   // The limiter over bins that are all new (every particle opening a step: a segment's
   // start): lowered until every pair of neighbours is within 2^levels; dt_allowed with them.
   void limit_new_bins(Domain& d, int levels, double tick) const;
-  mutable std::int64_t ti_ = 0;  // (block_step: its sync point, for distributed_forces)
 
   const Kernel& kernel_;
   const EquationOfState& eos_;
