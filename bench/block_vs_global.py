@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """make bench: whole runs to a simulated time, block (individual) time steps against the
-global step (issue 11's whole-run benchmark).
+global step (a whole-run benchmark).
 
 Runs bin/emden on the Evrard collapse (params/evrard.toml, its own step factors) for each
 N:t_end of BENCH_WHOLE (default "1e5:0.8 1e4:3"; the global-step run at N = 10^5 takes ~5

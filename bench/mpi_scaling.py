@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""make bench: MPI strong scaling and communication volume (issue 13).
+"""make bench: MPI strong scaling and communication volume.
 
 The Evrard collapse (params/evrard.toml, default block steps) for a fixed number of steps
 from t = 0: the OpenMP binary on 1 process x 2 threads against the MPI binary
@@ -49,7 +49,7 @@ def main():
         return 0
     sizes = [(int(float(x)), int(os.environ.get("BENCH_MPI_STEPS", "60")))
              for x in os.environ.get("BENCH_MPI_N", "1e5").split()]
-    if os.environ.get("BENCH_1E6", "1") == "1":  # (the issue's second size: on unless BENCH_1E6=0)
+    if os.environ.get("BENCH_1E6", "1") == "1":  # (the second size: on unless BENCH_1E6=0)
         sizes.append((1000000, int(os.environ.get("BENCH_MPI_STEPS_1E6", "20"))))
     print("| N | steps | run | wall [s] | ratio to OpenMP | exchange phase [s] | sent per rank per step [kB]: "
           "halo / tree / gravity / migration | file output [s] (writers) | RSS per rank [B/particle]: peak / at the end |")

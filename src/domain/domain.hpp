@@ -68,7 +68,7 @@ class Domain {
   // Bytes this rank received in exchanges since the start (the benchmark's figure).
   double bytes_received() const { return comm_.bytes_received(); }
 
-  // ---- Distributed state (src/domain/distributed.cpp; issue 13's design, on K > 1 ranks):
+  // ---- Distributed state (src/domain/distributed.cpp, on K > 1 ranks; docs/mpi.md):
   // each rank holds only its own piece of the Morton-ordered particles, p[0, own()), and,
   // while forces are computed, halo copies of other ranks' leaves after them, p[own(), ...),
   // whole leaves in the order they were fetched (a walk meets them in the tree's order

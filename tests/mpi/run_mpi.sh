@@ -76,7 +76,7 @@ t_sedov() { agree sedov params/sedov.toml "--set ic.particles=8000 --set time.en
 t_sedov_global() {
   agree sedov_global params/sedov.toml "--set ic.particles=4000 --set time.end=0.005 --set time.individual_steps=false" 3
 }
-# The issue's size: Evrard N = 2e4 to t = 0.5 (tree gravity, adaptive softening, grad-h terms).
+# Evrard N = 2e4 to t = 0.5 (tree gravity, adaptive softening, grad-h terms).
 t_evrard() { agree evrard params/evrard.toml "--set ic.particles=20000 --set time.end=0.5 --set output.snapshot_interval=0.25" 2 4; }
 # 20 steps and the restart file written at the end: every particle field compared.
 t_evrard_20_steps() { agree evrard20 params/evrard.toml "--set ic.particles=20000 --set time.max_steps=20" 2 4; }

@@ -344,8 +344,8 @@ TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
   const std::string ref = "tests/reference/global_steps/";
   ASSERT_TRUE(fs::exists(ref + "sod.energy.txt")) << "run from the repository root";
   const std::string old_gravity = " --set gravity.criterion='\"geometric\"' --set gravity.multipole_order=2";
-  // (and, for the Evrard file, the time-step factors it had then: since 2026-12-22 it sets
-  // courant = 0.6, force_factor = 0.06)
+  // (and, for the Evrard file, the time-step factors the references were made with; the
+  // file sets courant = 0.6, force_factor = 0.06)
   const std::string old_steps = " --set time.courant=0.3 --set time.force_factor=0.25";
   const std::vector<std::pair<std::string, std::string>> runs = {
       {"sod", "params/sod.toml --set ic.spacing=0.03125 --set time.end=0.05"},

@@ -171,7 +171,7 @@ haddr_t data_offset(const std::string& file, const std::string& name) {
 
 TEST_F(DataSafety, TimerWrittenRestartFilesContinueBitwise) {
   const std::string p = evrard();
-  // The scenario: a run to t = 0.3 with timer checkpoints, then continued to 0.5
+  // A run to t = 0.3 with timer checkpoints, then continued to 0.5
   // from each timer-written file, against one uninterrupted run to 0.5.
   ASSERT_EQ(run("run " + p + " --set output.dir=" + path("full")).status, 0);
   for (const char* file : {"restart_0001.hdf5", "restart_0002.hdf5"}) {

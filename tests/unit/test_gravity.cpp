@@ -361,7 +361,7 @@ TEST(Gravity, RelativeCriterionAfterFirstCall) {
   tree.build(p0, Box{}, K.support());
   Particles ref = p0;
   Gravity(K, GravitySettings{}).compute_direct(ref);
-  // Bounds: the quadrupole's measured errors (2026-12: 5.7e-6, 3.2e-5, 9.5e-5) with some
+  // Bounds: the quadrupole's measured errors (5.7e-6, 3.2e-5, 9.5e-5) with some
   // room; the octupole (the default; measured 1.8e-6, 9.7e-6, 2.1e-5, with the same lists)
   // must stay below half the quadrupole's.
   struct Bound {

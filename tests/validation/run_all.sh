@@ -139,7 +139,7 @@ evrard() {
   # Energy: block time steps (the default) 1.1e-3 measured at this N to t = 1 with the file's
   # step factors C = 0.6, f = 0.06 (each particle on its own criteria; evrard_energy_t3 holds
   # N = 1e4 to 1e-3 over the whole run); the global step, with every particle on the core's
-  # step, 3.7e-4 (1e-4 with the old factors), held to 1e-3 as before block steps.
+  # step, 3.7e-4, held to 1e-3.
   $EMDEN run params/evrard.toml $QUIET --set output.dir="\"$OUT/evrard\"" --set ic.particles=5000 \
     --set time.end=1.0 --set output.snapshot_interval=0.2 &&
     $PYTHON analysis/energy.py "$OUT/evrard/energy.txt" --max-rel-error 2e-3 &&
@@ -219,7 +219,7 @@ polytrope_collapse() {
     $PYTHON analysis/lagrangian1d.py compare "$OUT/poly_col/energy.txt" \
       analysis/reference/polytrope_collapse_1d.txt --times 0.5,0.8 --max-rel 0.08 &&
     # The verdict make demo prints (analysis/collapse.py, its default bounds) must be PASS on
-    # the default problem (it said FAIL, at 2.0e-3 against a 2e-3 bound, until 2026-12-17).
+    # the default problem.
     $PYTHON analysis/collapse.py "$OUT/poly_col" --no-plot &&
     $EMDEN run params/polytrope_collapse.toml $QUIET --set output.dir="\"$OUT/poly_col_half\"" \
       --set ic.particles=2500 --set time.end=0.8 --set output.snapshot_interval=0.4 &&
