@@ -738,17 +738,32 @@ void Simulation::prepare_output_folder_root() {
   const std::vector<std::string> files = folder_->run_files();
   const bool overwrite = params_.get_bool("output.overwrite");
   bool ours = false;
+  std::string others;  // (a restart refused: the run the folder's files belong to)
   if (!restart_file_.empty()) {
-    // The folder belongs to this run if it last held this run's lock; a restart file
-    // from before run ids existed belongs to the folder it lies in.
+    // The folder belongs to this run if it last held this run's lock; without a lock that
+    // names a run (a copied folder, a deleted lock), if the run ids its restart files and
+    // summary.json state are this run's; a restart file without a run id, and a folder whose
+    // files state none, belong to the folder the restart file lies in.
+    std::error_code ec;
+    const bool beside = fs::equivalent(folder_of(restart_file_), out_dir_, ec);
     if (run_id_.empty() || run_id_ == "unknown") {
-      std::error_code ec;
-      ours = fs::equivalent(folder_of(restart_file_), out_dir_, ec);
-    } else {
+      ours = beside;
+    } else if (!folder_->previous_run_id().empty()) {
       ours = folder_->previous_run_id() == run_id_;
+      others = folder_->previous_run_id();
+    } else {
+      const std::vector<std::string> ids = folder_->run_ids_in_files();
+      ours = ids.empty() ? beside : std::all_of(ids.begin(), ids.end(), [&](const std::string& id) { return id == run_id_; });
+      for (const std::string& id : ids)
+        if (id != run_id_) others = id;
     }
   }
   if (!files.empty() && !ours) {
+    if (!overwrite && !restart_file_.empty())
+      params_.fail("output.dir", "folder '" + out_dir_ + "' holds the files of another run" +
+                                     (others.empty() ? std::string() : " (run " + others + ")") + ", not of run " +
+                                     run_id_ + " that " + restart_file_ +
+                                     " continues; restart into that run's own folder or choose another output.dir");
     if (!overwrite) params_.fail("output.dir", folder_clash(out_dir_, files));
     folder_->remove_run_files();
   }

@@ -12,6 +12,10 @@
 #include <random>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
+#include "io/hdf5_util.hpp"
+#include "io/input_file.hpp"
 #include "util/errors.hpp"
 
 namespace emden {
@@ -75,6 +79,7 @@ RunFolder::RunFolder(const std::string& dir) : dir_(dir) {
   fs::create_directories(dir_, ec);
   if (ec || !fs::is_directory(dir_)) throw InputError("cannot create folder '" + dir_ + "'");
   const std::string lock = (fs::path(dir_) / kLockName).string();
+  created_lock_ = !fs::exists(lock, ec);
   fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd_ < 0) throw InputError("cannot write into folder '" + dir_ + "': " + std::strerror(errno));
   if (flock(fd_, LOCK_EX | LOCK_NB) != 0) {
@@ -89,7 +94,9 @@ RunFolder::RunFolder(const std::string& dir) : dir_(dir) {
 }
 
 RunFolder::~RunFolder() {
-  if (fd_ >= 0) ::close(fd_);  // releases the flock
+  if (fd_ < 0) return;
+  if (created_lock_ && !claimed_) ::unlink((fs::path(dir_) / kLockName).c_str());  // (still holding it)
+  ::close(fd_);  // releases the flock
 }
 
 void RunFolder::claim(const std::string& run_id) {
@@ -99,6 +106,29 @@ void RunFolder::claim(const std::string& run_id) {
   if (ftruncate(fd_, 0) != 0 || pwrite(fd_, text.data(), text.size(), 0) != static_cast<ssize_t>(text.size()))
     throw RunFailure((fs::path(dir_) / kLockName).string() + ": cannot write: " + std::strerror(errno));
   previous_id_ = run_id;
+  claimed_ = true;
+}
+
+std::vector<std::string> RunFolder::run_ids_in_files() const {
+  std::vector<std::string> ids;
+  for (const std::string& name : run_files()) {
+    const std::string file = (fs::path(dir_) / name).string();
+    try {
+      if (name == "summary.json") {
+        std::ifstream in(file);
+        const nlohmann::json j = nlohmann::json::parse(in);
+        if (j.contains("run_id") && j["run_id"].is_string()) ids.push_back(j["run_id"].get<std::string>());
+      } else if (restart_number(name) >= 0) {
+        h5::Id f = io_detail::open_input(file);
+        if (!h5::is_group(f, "Restart")) continue;
+        h5::Id g = h5::open_group(f, "Restart");
+        if (h5::has_attr(g, "run_id")) ids.push_back(h5::read_attr_string(g, "run_id"));
+      }
+    } catch (const std::exception&) {
+      // (an unreadable file states no run)
+    }
+  }
+  return ids;
 }
 
 std::vector<std::string> RunFolder::run_files() const {

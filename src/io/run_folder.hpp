@@ -31,8 +31,12 @@ class RunFolder {
   const std::string& dir() const { return dir_; }
   // The run id recorded by the last run that held the lock ("" if none or unreadable).
   const std::string& previous_run_id() const { return previous_id_; }
-  // Records this run's id (and pid) in the lock file.
+  // Records this run's id (and pid) in the lock file.  A lock file this object created and
+  // never claimed is removed again when it is destroyed (a refused run leaves nothing).
   void claim(const std::string& run_id);
+  // The run ids the folder's own files state (Restart/run_id of its restart files, run_id
+  // of summary.json), for a folder whose lock names no run (copied without it, or deleted).
+  std::vector<std::string> run_ids_in_files() const;
 
   // Files of a run in the folder (names only, sorted).
   std::vector<std::string> run_files() const;
@@ -49,6 +53,7 @@ class RunFolder {
   std::string dir_;
   std::string previous_id_;
   int fd_ = -1;
+  bool created_lock_ = false, claimed_ = false;
 };
 
 // energy.txt: an open file whose every write is checked.
