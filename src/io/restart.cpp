@@ -18,7 +18,7 @@ using namespace io_detail;
 namespace {
 
 bool reserved_restart_name(const std::string& s) {
-  return s == "time" || s == "dt" || s == "step" || s == "run_id" || s == "StateChecksum";
+  return s == "time" || s == "dt" || s == "step" || s == "run_id" || s == "StateChecksum" || s == "MetaChecksum";
 }
 
 // Restart files carry a checksum of every array and of the state attributes, checked on
@@ -64,6 +64,33 @@ std::string state_checksum_text(const RestartState& st) {
   std::snprintf(buf, sizeof buf, "fnv1a64:%016llx", static_cast<unsigned long long>(fnv1a64(text.data(), text.size())));
   return buf;
 }
+// What the restart takes from the file besides /Restart: the run's parameters (as the
+// literals they read back as), Header's time, kernel and box, the units and whether the run
+// has gravity, in one canonical text (hex floats: exact).  Its checksum makes an edited
+// Parameters attribute or Header refuse the file instead of changing the physics.
+std::string meta_checksum_text(const SnapshotMeta& m) {
+  std::string text;
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "time=%a support=%a units=%a,%a,%a gravity=%d", m.time, m.kernel_support,
+                m.units.length_cm, m.units.mass_g, m.units.time_s, m.gravity ? 1 : 0);
+  text += buf;
+  text += " kernel=" + m.kernel_name;
+  if (m.box.periodic) {
+    std::snprintf(buf, sizeof buf, " box=%a,%a,%a,%a,%a,%a", m.box.lo.x, m.box.lo.y, m.box.lo.z, m.box.hi.x,
+                  m.box.hi.y, m.box.hi.z);
+    text += buf;
+  }
+  for (const auto& [key, literal] : m.parameters) text += " " + key + "=" + literal + ";";
+  std::snprintf(buf, sizeof buf, "fnv1a64:%016llx", static_cast<unsigned long long>(fnv1a64(text.data(), text.size())));
+  return buf;
+}
+// meta's parameters as read_restart recovers them (render_value of the stored attribute).
+SnapshotMeta as_read_back(const SnapshotMeta& meta) {
+  SnapshotMeta m = meta;
+  for (auto& kv : m.parameters) kv.second = render_value(parse_value(kv.second));
+  return m;
+}
+
 template <class T>
 void verify_checksum(hid_t g, const char* name, const std::vector<T>& v) {
   h5::Id d(h5::check_id(H5Dopen2(g, name, H5P_DEFAULT), std::string("cannot open Restart/") + name));
@@ -72,7 +99,8 @@ void verify_checksum(hid_t g, const char* name, const std::vector<T>& v) {
     throw h5::Error(std::string("checksum mismatch in Restart/") + name + ": the file is corrupted");
 }
 
-void write_restart_group(hid_t file, const Particles& p, const RestartState& st, const h5::Writers& w) {
+void write_restart_group(hid_t file, const Particles& p, const SnapshotMeta& meta, const RestartState& st,
+                         const h5::Writers& w) {
   const std::size_t n = total_rows(p, w);
   p.for_each_field([&](const FieldInfo& f, const auto& a) {
     if (f.has(kRestart) && a.size() != p.size())
@@ -100,6 +128,7 @@ void write_restart_group(hid_t file, const Particles& p, const RestartState& st,
   RestartState canon = st;
   if (canon.run_id.empty()) canon.run_id = "unknown";
   h5::write_attr_string(g, "StateChecksum", state_checksum_text(canon));
+  h5::write_attr_string(g, "MetaChecksum", meta_checksum_text(as_read_back(meta)));
   p.for_each_field([&](const FieldInfo& f, const auto& a) {
     using T = typename std::decay_t<decltype(a)>::value_type;
     if (!f.has(kRestart)) return;
@@ -138,7 +167,7 @@ void write_restart(const std::string& path, const Particles& p, const SnapshotMe
   });
   write_atomically(path, "restart file", [&](hid_t f) {
     write_layout(f, p, meta, /*extras=*/false, w);
-    write_restart_group(f, p, st, w);
+    write_restart_group(f, p, meta, st, w);
   }, w, bytes);
 }
 
@@ -207,7 +236,7 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
         else if (a.name == "dt") s.dt = h5::read_attr_double(g, a.name);
         else if (a.name == "step") s.step = h5::read_attr_i64s(g, a.name)[0];
         else if (a.name == "run_id") s.run_id = h5::read_attr_string(g, a.name);
-        else if (a.name == "StateChecksum") continue;
+        else if (a.name == "StateChecksum" || a.name == "MetaChecksum") continue;
         else if (a.kind == h5::AttrKind::Float) s.clocks[a.name] = h5::read_attr_double(g, a.name);
         else if (a.kind == h5::AttrKind::Integer) s.counters[a.name] = h5::read_attr_i64s(g, a.name)[0];
       }
@@ -239,6 +268,10 @@ void read_restart(const std::string& path, Particles& p, SnapshotMeta& meta, Res
         });
       if (total) *total = sliced ? n : q.size();
       if (!h5::has_attr(g, "StateChecksum")) throw h5::Error("missing attribute Restart/StateChecksum");
+      // (files written before the attribute existed carry none)
+      if (h5::has_attr(g, "MetaChecksum") && h5::read_attr_string(g, "MetaChecksum") != meta_checksum_text(m))
+        throw h5::Error("checksum mismatch in the run's parameters or Header (Parameters, Header, Units): the file "
+                        "was edited or is corrupted");
       if (h5::read_attr_string(g, "StateChecksum") != state_checksum_text(s))
         throw h5::Error("checksum mismatch in the attributes of Restart (time, step, clocks): the file is corrupted");
       q.for_each_field([&](const FieldInfo& f, const auto& a) {

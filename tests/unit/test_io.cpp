@@ -1108,3 +1108,49 @@ TEST(IOFileRows, ReadRowsReadsExactlyTheSliceOfEachShape) {
       EXPECT_EQ(v[3 * (e - b)], -1.0);
     }
 }
+
+// What a restart takes from outside /Restart (the Parameters, Header and Units) is covered
+// by Restart/MetaChecksum: an edited parameter or Header value refuses the file instead of
+// continuing with other physics.
+TEST(IORestart, EditedParametersOrHeaderAreRefused) {
+  TempDir tmp;
+  Particles p = random_particles(17, 4);
+  for (bool periodic : {false, true}) {
+    const SnapshotMeta meta = sample_meta(true, periodic);
+    const std::string path = tmp.file(periodic ? "rp.hdf5" : "r.hdf5");
+    write_restart(path, p, meta, RestartState{});
+    {
+      Particles q;
+      SnapshotMeta m;
+      RestartState s;
+      read_restart(path, q, m, s);  // as written: accepted
+      EXPECT_EQ(m.parameters.size(), meta.parameters.size());
+    }
+    // Each edit in a fresh copy of the file.
+    auto edited = [&](const char* name, const std::function<void(hid_t)>& edit) {
+      const std::string copy = tmp.file(std::string(name) + (periodic ? "_p" : "") + ".hdf5");
+      std::filesystem::copy_file(path, copy, std::filesystem::copy_options::overwrite_existing);
+      hid_t f = H5Fopen(copy.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+      edit(f);
+      H5Fclose(f);
+      return copy;
+    };
+    auto set_double = [](hid_t f, const char* group, const char* attr, double v) {
+      hid_t g = H5Gopen2(f, group, H5P_DEFAULT);
+      hid_t a = H5Aopen(g, attr, H5P_DEFAULT);
+      H5Awrite(a, H5T_NATIVE_DOUBLE, &v);
+      H5Aclose(a);
+      H5Gclose(g);
+    };
+    for (const std::string& copy :
+         {edited("gamma", [&](hid_t f) { set_double(f, "Parameters", "eos.gamma", 1.4); }),
+          edited("time", [&](hid_t f) { set_double(f, "Header", "Time", 0.2); }),
+          edited("support", [&](hid_t f) { set_double(f, "Header", "KernelSupportRatio", 2.5); }),
+          edited("units", [&](hid_t f) { set_double(f, "Units", "UnitMass_in_g", 1.0); })}) {
+      Particles q;
+      SnapshotMeta m;
+      RestartState s;
+      expect_input_error([&] { read_restart(copy, q, m, s); }, copy, "checksum mismatch in the run's parameters");
+    }
+  }
+}
