@@ -131,6 +131,81 @@ void Simulation::start(InitialConditions ic) {
   particle_updates_ = 0;
   e_lost_ = 0.0;
   e_tot0_ = energies().tot;
+  check_initial_state();
+}
+
+std::string Simulation::user_physics_keys(std::string* blame) const {
+  std::string list, from_file, from_set;
+  int shown = 0;
+  for (const auto& [key, literal] : params_.resolved()) {
+    const std::string where = params_.origin(key);
+    if (where == "default" || key.rfind("output.", 0) == 0 || key.rfind("run.", 0) == 0) continue;
+    (where == "--set" ? from_set : from_file) = key;
+    if (shown++ < 6) list += (list.empty() ? "" : ", ") + key + " = " + literal;
+  }
+  if (blame) *blame = !from_set.empty() ? from_set : (!from_file.empty() ? from_file : "ic.generator");
+  return list.empty() ? "" : " (parameters set: " + list + (shown > 6 ? ", ..." : "") + ")";
+}
+
+void Simulation::check_initial_state() const {
+  std::string blame;
+  const std::string keys = user_physics_keys(&blame);
+  // Every particle finite (the first report over the ranks).
+  std::string mine;
+  for (std::size_t i = 0; i < p_.size() && mine.empty(); ++i) {
+    const char* what = !std::isfinite(norm2(p_.pos[i]))   ? "position"
+                       : !std::isfinite(norm2(p_.vel[i])) ? "velocity"
+                       : !std::isfinite(p_.u[i])          ? "internal energy"
+                       : !std::isfinite(p_.rho[i])        ? "density"
+                       : !std::isfinite(p_.h[i])          ? "smoothing length"
+                       : !std::isfinite(p_.pressure[i])   ? "pressure"
+                       : !std::isfinite(norm2(p_.acc[i])) ? "acceleration"
+                                                          : nullptr;
+    if (what) mine = std::string("particle ") + std::to_string(p_.id[i]) + " has a non-finite " + what;
+  }
+  const std::string bad = domain_.comm().first_message(mine);
+  if (!bad.empty()) params_.fail(blame, "the initial state is not finite: " + bad + keys);
+  const Energies e = energies();
+  if (!std::isfinite(e.tot) || !std::isfinite(e.kin) || !std::isfinite(e.pot) || !std::isfinite(e.therm))
+    params_.fail(blame, "the initial energies are not finite" + keys);
+  // With block steps the first step must be above the time line's tick over the first
+  // segment (2^-48 of it); a step below time.dt_min is a time-step collapse of the first
+  // step (exit 1, as any later one).
+  const double segment = next_sync_target() - time_;
+  if (individual_ && dt_next_ < segment / static_cast<double>(BlockTimeline::kSpan)) {
+    std::ostringstream msg;
+    msg << "the first time step " << dt_next_ << " is below the resolution " << segment / static_cast<double>(BlockTimeline::kSpan)
+        << " of the integer time line over the first output interval (" << segment
+        << "): set a shorter output.snapshot_interval or output.energy_interval";
+    params_.fail(params_.origin("output.snapshot_interval") != "default" ? "output.snapshot_interval" : "time.end",
+                 msg.str());
+  }
+  // Code units whose derived units (velocity, energy) stay finite and positive in cgs.
+  const RunUnits u = run_units_from_params(params_);
+  const double vel = u.length_cm / u.time_s, energy = u.mass_g * vel * vel;
+  for (double v : {u.length_cm, u.mass_g, u.time_s, vel, energy})
+    if (!(v > 0) || !std::isfinite(v)) {
+      std::ostringstream msg;
+      msg << "the code units give a " << (v == vel ? "velocity" : v == energy ? "energy" : "time")
+          << " unit of " << v << " cgs, not a positive finite number (length " << u.length_cm << " cm, mass "
+          << u.mass_g << " g, time " << u.time_s << " s)";
+      const char* key = params_.origin("units.length_cm") != "default" ? "units.length_cm"
+                        : params_.origin("units.mass_g") != "default"  ? "units.mass_g"
+                                                                       : "units.time_s";
+      params_.fail(key, msg.str());
+    }
+  // A bounded number of outputs (a run that would write more files or rows than any disk holds).
+  constexpr double kMaxOutputs = 1e7;
+  for (const char* key : {"output.snapshot_interval", "output.checkpoint_interval", "output.energy_interval"}) {
+    const double dt = params_.get_double(key);
+    const double count = dt > 0 ? (t_end_ - time_) / dt : 0.0;
+    if (count > kMaxOutputs) {
+      std::ostringstream msg;
+      msg << "(time.end - start) / " << key << " = " << count << " outputs, more than " << kMaxOutputs
+          << ": set a longer interval or an earlier time.end";
+      params_.fail(key, msg.str());
+    }
+  }
 }
 
 void Simulation::check_neighbour_number() const {

@@ -102,6 +102,14 @@ class Simulation {
   void prepare_output_folder();
   void prepare_output_folder_root();  // rank 0's part
   void check_neighbour_number() const;
+  // The initial state (after the first forces) must be one the run can survive: finite
+  // particles and energies, code units finite in cgs, a first step above the time line's
+  // resolution and a bounded number of outputs; else InputError (exit 2) naming the keys
+  // the user set, before anything is written.
+  void check_initial_state() const;
+  // The physics keys the user set (file or --set), for messages about the initial state,
+  // and the one to name (the last of them set with --set, else in the file).
+  std::string user_physics_keys(std::string* blame) const;
   // stored: the restart file's parameters, key -> TOML literal.
   void check_restart_parameters(const std::string& file, const std::map<std::string, std::string>& stored) const;
   // (E_tot + E_lost - E_tot(0)) / |E_tot(0)|, the conserved total's relative change.
