@@ -21,6 +21,7 @@
 #include "io/restart.hpp"
 #include "io/ic_reader.hpp"
 #include "test_files.hpp"
+#include "test_setups.hpp"
 
 using namespace emden;
 namespace fs = std::filesystem;
@@ -29,26 +30,22 @@ namespace {
 
 using emden_test::emden_bin;
 using emden_test::slurp;
-
-
-class TempDir {
- public:
-  TempDir() {
-    char tmpl[] = "/tmp/emden_block_XXXXXX";
-    dir_ = mkdtemp(tmpl);
-  }
-  ~TempDir() { fs::remove_all(dir_); }
-  std::string operator/(const std::string& name) const { return dir_ + "/" + name; }
-  const std::string& str() const { return dir_; }
-
- private:
-  std::string dir_;
-};
+using emden_test::TempDir;
 
 int run_emden(const std::string& args, const std::string& err_file) {
-  const std::string cmd = emden_bin() + " " + args + " >/dev/null 2>" + err_file;
-  const int raw = std::system(cmd.c_str());
-  return WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  return emden_test::shell_status(emden_bin() + " " + args + " >/dev/null 2>" + err_file);
+}
+
+// `emden ARGS` exits 0; a failure shows the exit status and the run's stderr.
+::testing::AssertionResult emden_succeeds(const std::string& args, const std::string& err_file) {
+  const int status = run_emden(args, err_file);
+  if (status == 0) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "exit status " << status << "\n" << slurp(err_file);
+}
+
+// ARGS with output.dir set to DIR (a TOML string).
+std::string into(const std::string& args, const std::string& dir) {
+  return args + " --set output.dir='\"" + dir + "\"'";
 }
 
 // Columns of energy.txt (rows after the header).
@@ -68,11 +65,7 @@ std::vector<std::vector<double>> energy_rows(const std::string& file) {
 }
 
 Params evrard_params(int n, bool individual) {
-  Params p;
-  p.set("ic.generator", std::string("evrard"));
-  p.set("ic.particles", std::int64_t(n));
-  p.set("eos.gamma", 5.0 / 3.0);
-  p.set("gravity.enabled", true);
+  Params p = emden_test::evrard_params(n);
   p.set("time.end", 0.6);
   p.set("time.individual_steps", individual);
   return p;
@@ -256,7 +249,7 @@ TEST(BlockSteps, EvrardConservesEnergyAndAgreesWithTheGlobalStep) {
   // particle on its own criteria: far fewer updates, energy conserved within 1e-3 of
   // |E_tot| (the time-integration error of the long steps of the envelope; 5e-4
   // measured), and the energies within 1.5e-3 |E_pot| of the global-step run's.
-  TempDir tmp;
+  const TempDir tmp("emden_block");
   // The built-in step factors (C = 0.3, f = 0.25), under which the steps differ most between
   // particles: params/evrard.toml's own (C = 0.6, f = 0.06) make the force criterion decide
   // nearly every step of the infall at this N, nearly the same for every particle, so block
@@ -264,12 +257,9 @@ TEST(BlockSteps, EvrardConservesEnergyAndAgreesWithTheGlobalStep) {
   const std::string common =
       "run params/evrard.toml --set ic.particles=2000 --set time.end=0.6 --set run.threads=2 "
       "--set time.courant=0.3 --set time.force_factor=0.25";
-  ASSERT_EQ(run_emden(common + " --set output.dir='\"" + (tmp / "block") + "\"'", tmp / "e1"), 0) << slurp(tmp / "e1");
-  ASSERT_EQ(run_emden(common + " --set time.individual_steps=false --set output.dir='\"" + (tmp / "global") + "\"'",
-                      tmp / "e2"),
-            0)
-      << slurp(tmp / "e2");
-  const auto b = energy_rows(tmp / "block/energy.txt"), g = energy_rows(tmp / "global/energy.txt");
+  ASSERT_TRUE(emden_succeeds(into(common, tmp.file("block")), tmp.file("e1")));
+  ASSERT_TRUE(emden_succeeds(into(common + " --set time.individual_steps=false", tmp.file("global")), tmp.file("e2")));
+  const auto b = energy_rows(tmp.file("block/energy.txt")), g = energy_rows(tmp.file("global/energy.txt"));
   ASSERT_GE(b.size(), 3u);
   const std::vector<double>& b1 = b.back();
   const std::vector<double>& g1 = g.back();
@@ -293,42 +283,40 @@ TEST(BlockSteps, EvrardConservesEnergyAndAgreesWithTheGlobalStep) {
     const auto k = s.find("\"particle_updates\": ");
     return std::atof(s.c_str() + k + 20);
   };
-  EXPECT_LT(updates(tmp / "block/summary.json"), 0.6 * updates(tmp / "global/summary.json"));
+  EXPECT_LT(updates(tmp.file("block/summary.json")), 0.6 * updates(tmp.file("global/summary.json")));
 }
 
 TEST(BlockSteps, RestartFromBetweenSynchronisationPointsIsBitwise) {
   // time.max_steps stops the run between two synchronisation points of all particles (its
   // restart file holds a half-finished segment); continuing it must give the same bits as
   // the run that never stopped.
-  TempDir tmp;
+  const TempDir tmp("emden_block");
   const std::string common =
       "run params/evrard.toml --set ic.particles=1200 --set time.end=0.3 --set run.threads=2 "
       "--set output.snapshot_interval=0.15";
-  ASSERT_EQ(run_emden(common + " --set output.dir='\"" + (tmp / "whole") + "\"'", tmp / "e1"), 0) << slurp(tmp / "e1");
-  ASSERT_EQ(run_emden(common + " --set time.max_steps=7 --set output.dir='\"" + (tmp / "split") + "\"'", tmp / "e2"),
-            0)
-      << slurp(tmp / "e2");
+  ASSERT_TRUE(emden_succeeds(into(common, tmp.file("whole")), tmp.file("e1")));
+  ASSERT_TRUE(emden_succeeds(into(common + " --set time.max_steps=7", tmp.file("split")), tmp.file("e2")));
   {
     Particles p;
     SnapshotMeta m;
     RestartState st;
-    read_restart(tmp / "split/restart_0000.hdf5", p, m, st);
+    read_restart(tmp.file("split/restart_0000.hdf5"), p, m, st);
     ASSERT_EQ(st.counters.at("block_open"), 1) << "the stop should fall inside a segment";
     EXPECT_GT(st.counters.at("block_ti"), 0);
   }
   // Output times inside the half-finished segment cannot be honoured: refused, nothing touched.
-  const std::string before = slurp(tmp / "split/energy.txt");
-  EXPECT_EQ(run_emden(common + " --set output.snapshot_interval=0.01 --restart " + (tmp / "split/restart_0000.hdf5"),
-                      tmp / "e4"),
+  const std::string before = slurp(tmp.file("split/energy.txt"));
+  EXPECT_EQ(run_emden(common + " --set output.snapshot_interval=0.01 --restart " + tmp.file("split/restart_0000.hdf5"),
+                      tmp.file("e4")),
             2)
-      << slurp(tmp / "e4");
-  EXPECT_NE(slurp(tmp / "e4").find("between synchronisation points"), std::string::npos) << slurp(tmp / "e4");
-  EXPECT_EQ(slurp(tmp / "split/energy.txt"), before);
-  ASSERT_EQ(run_emden(common + " --restart " + (tmp / "split/restart_0000.hdf5"), tmp / "e3"), 0) << slurp(tmp / "e3");
-  EXPECT_EQ(slurp(tmp / "whole/energy.txt"), slurp(tmp / "split/energy.txt"));
+      << slurp(tmp.file("e4"));
+  EXPECT_NE(slurp(tmp.file("e4")).find("between synchronisation points"), std::string::npos) << slurp(tmp.file("e4"));
+  EXPECT_EQ(slurp(tmp.file("split/energy.txt")), before);
+  ASSERT_TRUE(emden_succeeds(common + " --restart " + tmp.file("split/restart_0000.hdf5"), tmp.file("e3")));
+  EXPECT_EQ(slurp(tmp.file("whole/energy.txt")), slurp(tmp.file("split/energy.txt")));
   for (const char* snap : {"snapshot_0001.hdf5", "snapshot_0002.hdf5"}) {
-    InitialConditions x = read_initial_conditions(tmp / ("whole/" + std::string(snap)));
-    InitialConditions y = read_initial_conditions(tmp / ("split/" + std::string(snap)));
+    InitialConditions x = read_initial_conditions(tmp.file("whole/" + std::string(snap)));
+    InitialConditions y = read_initial_conditions(tmp.file("split/" + std::string(snap)));
     EXPECT_EQ(x.time, y.time);
     expect_same_bits(x.particles, y.particles);
   }
@@ -340,7 +328,7 @@ TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
   // commands.sh).  time.individual_steps = false must give the same bytes,
   // with that time's gravity defaults (geometric criterion, quadrupole nodes; since then
   // the relative criterion with octupoles) and time-step factors.
-  TempDir tmp;
+  const TempDir tmp("emden_block");
   const std::string ref = "tests/reference/global_steps/";
   ASSERT_TRUE(fs::exists(ref + "sod.energy.txt")) << "run from the repository root";
   const std::string old_gravity = " --set gravity.criterion='\"geometric\"' --set gravity.multipole_order=2";
@@ -354,12 +342,9 @@ TEST(BlockSteps, GlobalStepReproducesTheIntegratorBeforeBlockStepsBitForBit) {
       {"cloud", "params/turbulent_cloud.toml --set ic.particles=2000 --set time.end=0.02" + old_gravity},
   };
   for (const auto& [name, args] : runs) {
-    const std::string out = tmp / name;
-    ASSERT_EQ(run_emden("run " + args + " --set run.threads=2 --set time.individual_steps=false --set output.dir='\"" +
-                            out + "\"'",
-                        tmp / "err"),
-              0)
-        << slurp(tmp / "err");
+    const std::string out = tmp.file(name);
+    ASSERT_TRUE(emden_succeeds(into("run " + args + " --set run.threads=2 --set time.individual_steps=false", out),
+                               tmp.file("err")));
     EXPECT_EQ(slurp(out + "/energy.txt"), slurp(ref + name + ".energy.txt")) << name;
   }
 }
@@ -376,22 +361,11 @@ struct StirredRun {
   double t_end = 0.0;
 };
 StirredRun stirred_box(double courant) {
-  Params params;
-  params.set("ic.generator", std::string("uniform"));
-  params.set("ic.particles", std::int64_t(1728));
-  params.set("ic.lattice", std::string("cubic"));
-  params.set("ic.pressure", 1.0);
-  params.set("eos.gamma", 5.0 / 3.0);
-  params.set("time.end", 1.0);
+  Params params = emden_test::turbulent_box_params(1728);
   params.set("time.courant", courant);
   Simulation sim(params);
   InitialConditions ic = make_initial_conditions(params);
-  std::mt19937_64 rng(11);
-  std::uniform_real_distribution<double> U(-1, 1);
-  for (std::size_t i = 0; i < ic.particles.size(); ++i) {
-    ic.particles.vel[i] = 2.0 * Vec3(U(rng), U(rng), U(rng));
-    ic.particles.u[i] *= 1.0 + 0.5 * U(rng);
-  }
+  emden_test::stir(ic.particles, 11, 2.0);
   sim.start(std::move(ic));
   const Energies e0 = sim.energies();
   double pscale = 0;

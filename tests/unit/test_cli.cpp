@@ -22,7 +22,9 @@ namespace fs = std::filesystem;
 namespace {
 
 using emden_test::emden_bin;
+using emden_test::shell_status;
 using emden_test::slurp;
+using emden_test::TempDir;
 
 struct Result {
   int status = -1;
@@ -33,25 +35,16 @@ struct Result {
 class CLI : public ::testing::Test {
  protected:
   void SetUp() override {
-    char tmpl[] = "/tmp/emden_cli_XXXXXX";
-    dir_ = mkdtemp(tmpl);
     // `make unit` builds bin/emden first; a missing binary is a failure, not a skip.
     if (!fs::exists(emden_bin())) FAIL() << "binary " << emden_bin() << " not built (run `make unit`)";
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
-  std::string write(const std::string& name, const std::string& text) {
-    const std::string path = dir_ + "/" + name;
-    std::ofstream(path) << text;
-    return path;
-  }
+  std::string write(const std::string& name, const std::string& text) { return tmp_.write(name, text); }
 
   Result run(const std::string& args) {
     const std::string errfile = dir_ + "/stderr.txt", outfile = dir_ + "/stdout.txt";
-    const std::string cmd = emden_bin() + " " + args + " >" + outfile + " 2>" + errfile;
-    const int raw = std::system(cmd.c_str());
     Result r;
-    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    r.status = shell_status(emden_bin() + " " + args + " >" + outfile + " 2>" + errfile);
     r.err = slurp(errfile);
     r.out = slurp(outfile);
     return r;
@@ -69,7 +62,8 @@ class CLI : public ::testing::Test {
            "/out\"\n";
   }
 
-  std::string dir_;
+  const TempDir tmp_{"emden_cli"};
+  const std::string dir_ = tmp_.str();
 };
 
 }  // namespace
@@ -144,14 +138,8 @@ TEST_F(CLI, BadInputLeavesExistingOutputUntouched) {
   write("out/snapshot_0000.hdf5", "old snapshot bytes");
   const std::string f = write("p.toml", good_params() + "[viscosity]\nswitch = \"magic\"\n");
   expect_bad_input(run("run " + f), {"viscosity.switch"});
-  std::ifstream in(dir_ + "/out/energy.txt");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  EXPECT_EQ(ss.str(), precious);
-  std::ifstream s2(dir_ + "/out/snapshot_0000.hdf5");
-  std::stringstream ss2;
-  ss2 << s2.rdbuf();
-  EXPECT_EQ(ss2.str(), "old snapshot bytes");
+  EXPECT_EQ(slurp(dir_ + "/out/energy.txt"), precious);
+  EXPECT_EQ(slurp(dir_ + "/out/snapshot_0000.hdf5"), "old snapshot bytes");
 }
 
 TEST_F(CLI, HelpVersionAndZeroLengthRun) {
@@ -182,17 +170,14 @@ TEST_F(CLI, SignalWritesCheckpointAndExits128PlusN) {
   const std::string script = emden_bin() + " run " + f + " >/dev/null 2>" + dir_ + "/stderr.txt & pid=$!; i=0; " +
                              "while [ ! -s " + out + "/energy.txt ] && [ $i -lt 1200 ]; do sleep 0.1; i=$((i+1)); done; " +
                              "sleep 0.5; kill -INT $pid; wait $pid";
-  const int raw = std::system(script.c_str());
-  const int status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  std::ifstream in(dir_ + "/stderr.txt");
-  std::stringstream err;
-  err << in.rdbuf();
-  EXPECT_EQ(status, 130) << err.str();
+  const int status = shell_status(script);
+  const std::string err = slurp(dir_ + "/stderr.txt");
+  EXPECT_EQ(status, 130) << err;
   bool restart = false;
   for (const auto& e : fs::directory_iterator(out))
     restart = restart || e.path().filename().string().rfind("restart_", 0) == 0;
-  EXPECT_TRUE(restart) << err.str();
-  EXPECT_TRUE(fs::exists(out + "/summary.json")) << err.str();
+  EXPECT_TRUE(restart) << err;
+  EXPECT_TRUE(fs::exists(out + "/summary.json")) << err;
 }
 
 TEST_F(CLI, TimeStepCollapseExits1WithMessage) {
@@ -237,15 +222,13 @@ TEST_F(CLI, AnEnergyErrorAboveOnePercentWarnsOnceAndIsRecorded) {
   EXPECT_EQ(count, 1u) << bad.err;
   EXPECT_NE(bad.err.find("exceeds 0.01"), std::string::npos) << bad.err;
   EXPECT_NE(bad.err.find("time.courant"), std::string::npos) << bad.err;
-  std::stringstream s1;
-  s1 << std::ifstream(dir_ + "/bad/summary.json").rdbuf();
-  EXPECT_NE(s1.str().find("\"energy_warning\": true"), std::string::npos) << s1.str();
+  const std::string s1 = slurp(dir_ + "/bad/summary.json");
+  EXPECT_NE(s1.find("\"energy_warning\": true"), std::string::npos) << s1;
   const Result good = run(common + "--set output.dir='\"" + dir_ + "/good\"'");
   EXPECT_EQ(good.status, 0) << good.err;
   EXPECT_EQ(good.err.find("warning"), std::string::npos) << good.err;
-  std::stringstream s2;
-  s2 << std::ifstream(dir_ + "/good/summary.json").rdbuf();
-  EXPECT_NE(s2.str().find("\"energy_warning\": false"), std::string::npos) << s2.str();
+  const std::string s2 = slurp(dir_ + "/good/summary.json");
+  EXPECT_NE(s2.find("\"energy_warning\": false"), std::string::npos) << s2;
 }
 
 TEST_F(CLI, ARestartNeedsNoParameterFileAndNoSetAgain) {
@@ -262,9 +245,8 @@ TEST_F(CLI, ARestartNeedsNoParameterFileAndNoSetAgain) {
   const Result with_file = run("run params/sod.toml --restart " + out + "/restart_0001.hdf5 --set time.end=0.06");
   EXPECT_EQ(with_file.status, 0) << with_file.err;
   EXPECT_NE(with_file.err.find("ic.spacing = 0.03125"), std::string::npos) << with_file.err;
-  std::stringstream s;
-  s << std::ifstream(out + "/summary.json").rdbuf();
-  EXPECT_NE(s.str().find("\"time\": 0.06"), std::string::npos) << s.str();
+  const std::string s = slurp(out + "/summary.json");
+  EXPECT_NE(s.find("\"time\": 0.06"), std::string::npos) << s;
   // Physics still may not change.
   const Result changed = run("run --restart " + out + "/restart_0002.hdf5 --set time.end=0.08 --set eos.gamma=1.6");
   EXPECT_EQ(changed.status, 2) << changed.err;
@@ -284,14 +266,12 @@ TEST_F(CLI, AFolderOfAnotherRunIsRefusedBeforeAnyWork) {
                 "--set output.dir='\"" + out + "\"'")
                 .status,
             0);
-  std::stringstream before;
-  before << std::ifstream(out + "/energy.txt").rdbuf();
+  const std::string before = slurp(out + "/energy.txt");
   const Result r = run("run params/polytrope_equilibrium.toml --set ic.generator='\"file\"' "
                        "--set ic.file='\"" + dir_ + "/no_such_file.hdf5\"' --set output.dir='\"" + out + "\"'");
   expect_bad_input(r, {"output.dir", "another run's files"});
-  std::stringstream after;
-  after << std::ifstream(out + "/energy.txt").rdbuf();
-  EXPECT_EQ(before.str(), after.str());
+  const std::string after = slurp(out + "/energy.txt");
+  EXPECT_EQ(before, after);
 }
 
 TEST_F(CLI, AWholeNumberWrittenAsAFloatIsAnInteger) {

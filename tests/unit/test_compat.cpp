@@ -14,6 +14,7 @@
 #include "io/snapshot.hpp"
 #include "io/ic_reader.hpp"
 #include "util/params.hpp"
+#include "test_files.hpp"
 
 using namespace emden;
 
@@ -21,36 +22,18 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct TmpDir {
-  std::string dir;
-  TmpDir() {
-    std::string t = (fs::temp_directory_path() / "emden_compat_XXXXXX").string();
-    std::vector<char> b(t.begin(), t.end());
-    b.push_back('\0');
-    if (!mkdtemp(b.data())) throw std::runtime_error("mkdtemp");
-    dir = b.data();
-  }
-  ~TmpDir() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-};
+using emden_test::TempDir;
 
-void attr_d(hid_t loc, const char* name, double v) {
+// A scalar attribute stored as file_type.
+void attr(hid_t loc, const char* name, hid_t file_type, hid_t mem_type, const void* v) {
   const hid_t s = H5Screate(H5S_SCALAR);
-  const hid_t a = H5Acreate2(loc, name, H5T_IEEE_F64LE, s, H5P_DEFAULT, H5P_DEFAULT);
-  H5Awrite(a, H5T_NATIVE_DOUBLE, &v);
+  const hid_t a = H5Acreate2(loc, name, file_type, s, H5P_DEFAULT, H5P_DEFAULT);
+  H5Awrite(a, mem_type, v);
   H5Aclose(a);
   H5Sclose(s);
 }
-
-void attr_i(hid_t loc, const char* name, int v) {
-  const hid_t s = H5Screate(H5S_SCALAR);
-  const hid_t a = H5Acreate2(loc, name, H5T_STD_I32LE, s, H5P_DEFAULT, H5P_DEFAULT);
-  H5Awrite(a, H5T_NATIVE_INT, &v);
-  H5Aclose(a);
-  H5Sclose(s);
-}
+void attr_d(hid_t loc, const char* name, double v) { attr(loc, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &v); }
+void attr_i(hid_t loc, const char* name, int v) { attr(loc, name, H5T_STD_I32LE, H5T_NATIVE_INT, &v); }
 
 void dset(hid_t g, const char* name, const std::vector<double>& v, int cols) {
   hsize_t dims[2] = {v.size() / cols, 3};
@@ -116,6 +99,25 @@ RunUnits solar() {
   return run_units_from_params(p);
 }
 
+// The metadata of a snapshot of the cubic kernel in the default (solar) units.
+SnapshotMeta cubic_solar_meta() {
+  SnapshotMeta m;
+  m.kernel_name = "cubic";
+  m.kernel_support = 2;
+  m.units = solar();
+  return m;
+}
+
+// A scalar attribute read as T (HDF5 converts the stored type).
+template <class T>
+T read_attr(hid_t loc, const char* name, hid_t mem_type) {
+  T v{};
+  const hid_t a = H5Aopen(loc, name, H5P_DEFAULT);
+  H5Aread(a, mem_type, &v);
+  H5Aclose(a);
+  return v;
+}
+
 }  // namespace
 
 TEST(Compat, RunUnitsFromDefaultParametersMakeGEqualOne) {
@@ -126,11 +128,11 @@ TEST(Compat, RunUnitsFromDefaultParametersMakeGEqualOne) {
 }
 
 TEST(Compat, CgsFilesAreConvertedIntoCodeUnits) {
-  TmpDir tmp;
+  const TempDir tmp("emden_compat");
   const RunUnits u = solar();
   const double v_unit = u.length_cm / u.time_s;
   for (const char* kind : {"gadget", "swift", "header"}) {
-    const InitialConditions ic = read_initial_conditions(cgs_file(tmp.dir, kind), u);
+    const InitialConditions ic = read_initial_conditions(cgs_file(tmp.str(), kind), u);
     const Particles& p = ic.particles;
     ASSERT_EQ(p.size(), 2u) << kind;
     EXPECT_NEAR(p.pos[0].x, 1.0, 1e-14) << kind;
@@ -142,17 +144,17 @@ TEST(Compat, CgsFilesAreConvertedIntoCodeUnits) {
     EXPECT_NEAR(ic.time, 1000.0 / u.time_s, 1e-14 * 1000.0 / u.time_s) << kind;
   }
   // The one-argument form reads the stored values as they are.
-  const InitialConditions raw = read_initial_conditions(cgs_file(tmp.dir, "gadget"));
+  const InitialConditions raw = read_initial_conditions(cgs_file(tmp.str(), "gadget"));
   EXPECT_EQ(raw.particles.pos[0].x, kRsun);
 }
 
 TEST(Compat, FilesWithoutUnitsAreCodeUnitsAndBadUnitsAreRefused) {
-  TmpDir tmp;
-  const InitialConditions ic = read_initial_conditions(cgs_file(tmp.dir, "none"), solar());
+  const TempDir tmp("emden_compat");
+  const InitialConditions ic = read_initial_conditions(cgs_file(tmp.str(), "none"), solar());
   EXPECT_EQ(ic.particles.pos[0].x, kRsun);  // no units stated: taken as code units
   for (const char* kind : {"partial", "cosmo"}) {
     try {
-      read_initial_conditions(cgs_file(tmp.dir, kind), solar());
+      read_initial_conditions(cgs_file(tmp.str(), kind), solar());
       ADD_FAILURE() << kind << " was accepted";
     } catch (const InputError& e) {
       const std::string msg = e.what();
@@ -164,7 +166,7 @@ TEST(Compat, FilesWithoutUnitsAreCodeUnitsAndBadUnitsAreRefused) {
 }
 
 TEST(Compat, OwnSnapshotsReadBackBitwiseInTheSameUnitsAndConvertInOthers) {
-  TmpDir tmp;
+  const TempDir tmp("emden_compat");
   Particles p;
   p.resize(3);
   for (std::size_t i = 0; i < 3; ++i) {
@@ -175,12 +177,9 @@ TEST(Compat, OwnSnapshotsReadBackBitwiseInTheSameUnitsAndConvertInOthers) {
     p.id[i] = i + 1;
     p.h[i] = 0.3;
   }
-  SnapshotMeta m;
-  m.kernel_name = "cubic";
-  m.kernel_support = 2;
-  m.units = solar();
+  SnapshotMeta m = cubic_solar_meta();
   m.time = 0.5;
-  const std::string path = tmp.dir + "/s.hdf5";
+  const std::string path = tmp.file("s.hdf5");
   write_snapshot(path, p, m);
   const InitialConditions same = read_initial_conditions(path, solar());
   for (std::size_t i = 0; i < 3; ++i) {
@@ -201,7 +200,7 @@ TEST(Compat, OwnSnapshotsReadBackBitwiseInTheSameUnitsAndConvertInOthers) {
 }
 
 TEST(Compat, OpenBoundaryIcFilesFitSwiftsBoxAndReadBackInPlace) {
-  TmpDir tmp;
+  const TempDir tmp("emden_compat");
   Particles p;
   p.resize(4);
   const Vec3 x[4] = {{-1, -1, -0.5}, {1, 0.5, 0.5}, {0.2, -0.3, 0.1}, {0, 0, 0}};
@@ -212,12 +211,9 @@ TEST(Compat, OpenBoundaryIcFilesFitSwiftsBoxAndReadBackInPlace) {
     p.id[i] = i + 1;
     p.h[i] = 0.1;
   }
-  SnapshotMeta m;
-  m.kernel_name = "cubic";
-  m.kernel_support = 2;
-  m.units = solar();
+  SnapshotMeta m = cubic_solar_meta();
   m.initial_conditions = true;
-  const std::string path = tmp.dir + "/ic.hdf5";
+  const std::string path = tmp.file("ic.hdf5");
   write_snapshot(path, p, m);
 
   const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
@@ -226,15 +222,9 @@ TEST(Compat, OpenBoundaryIcFilesFitSwiftsBoxAndReadBackInPlace) {
   int flag = -1, periodic = -1;
   {
     const hid_t h = H5Gopen2(f, "Header", H5P_DEFAULT);
-    hid_t a = H5Aopen(h, "BoxSize", H5P_DEFAULT);
-    H5Aread(a, H5T_NATIVE_DOUBLE, &L);
-    H5Aclose(a);
-    a = H5Aopen(h, "Flag_Entropy_ICs", H5P_DEFAULT);
-    H5Aread(a, H5T_NATIVE_INT, &flag);
-    H5Aclose(a);
-    a = H5Aopen(h, "Periodic", H5P_DEFAULT);
-    H5Aread(a, H5T_NATIVE_INT, &periodic);
-    H5Aclose(a);
+    L = read_attr<double>(h, "BoxSize", H5T_NATIVE_DOUBLE);
+    flag = read_attr<int>(h, "Flag_Entropy_ICs", H5T_NATIVE_INT);
+    periodic = read_attr<int>(h, "Periodic", H5T_NATIVE_INT);
     H5Gclose(h);
   }
   EXPECT_EQ(flag, 0);
@@ -267,7 +257,7 @@ TEST(Compat, OpenBoundaryIcFilesFitSwiftsBoxAndReadBackInPlace) {
 }
 
 TEST(Compat, SnapshotsCarryWhatPynbodyReads) {
-  TmpDir tmp;
+  const TempDir tmp("emden_compat");
   Particles p;
   p.resize(2);
   for (std::size_t i = 0; i < 2; ++i) {
@@ -275,23 +265,17 @@ TEST(Compat, SnapshotsCarryWhatPynbodyReads) {
     p.id[i] = i + 1;
     p.h[i] = 0.1;
   }
-  SnapshotMeta m;
-  m.kernel_name = "cubic";
-  m.kernel_support = 2;
-  m.units = solar();
+  SnapshotMeta m = cubic_solar_meta();
   m.time = 2.0;
   m.parameters = {{"eos.gamma", "1.4"}};
-  const std::string path = tmp.dir + "/s.hdf5";
+  const std::string path = tmp.file("s.hdf5");
   write_snapshot(path, p, m);
   const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   const hid_t prm = H5Gopen2(f, "Parameters", H5P_DEFAULT);
   for (const char* k : {"Omega0", "OmegaLambda", "HubbleParam", "Time_GYR", "BoxSize", "UnitLength_in_cm",
                         "UnitMass_in_g", "UnitVelocity_in_cm_per_s", "ComovingIntegrationOn"})
     EXPECT_GT(H5Aexists(prm, k), 0) << k;
-  double gyr = 0;
-  const hid_t a = H5Aopen(prm, "Time_GYR", H5P_DEFAULT);
-  H5Aread(a, H5T_NATIVE_DOUBLE, &gyr);
-  H5Aclose(a);
+  const double gyr = read_attr<double>(prm, "Time_GYR", H5T_NATIVE_DOUBLE);
   EXPECT_NEAR(gyr, 2.0 * m.units.time_s / 3.15576e16, 1e-12 * gyr);
   H5Gclose(prm);
   const hid_t d = H5Dopen2(f, "/PartType0/Density", H5P_DEFAULT);

@@ -53,24 +53,16 @@ struct Result {
 class DataSafety : public ::testing::Test {
  protected:
   void SetUp() override {
-    char tmpl[] = "/tmp/emden_safety_XXXXXX";
-    dir_ = mkdtemp(tmpl);
     ASSERT_TRUE(fs::exists(emden_bin())) << "binary " << emden_bin() << " not built (make unit builds it)";
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
-  std::string path(const std::string& name) const { return dir_ + "/" + name; }
-  std::string write(const std::string& name, const std::string& text) {
-    std::ofstream(path(name)) << text;
-    return path(name);
-  }
+  std::string path(const std::string& name) const { return tmp_.file(name); }
+  std::string write(const std::string& name, const std::string& text) { return tmp_.write(name, text); }
 
   Result run(const std::string& args, const std::string& prefix = "") {
     const std::string errfile = path("stderr.txt");
-    const std::string cmd = prefix + emden_bin() + " " + args + " >/dev/null 2>" + errfile;
-    const int raw = std::system(cmd.c_str());
     Result r;
-    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    r.status = emden_test::shell_status(prefix + emden_bin() + " " + args + " >/dev/null 2>" + errfile);
     r.err = slurp(errfile);
     return r;
   }
@@ -92,7 +84,24 @@ class DataSafety : public ::testing::Test {
                                     "\"\nsnapshot_interval = 0.1\ncheckpoint_interval = 0.1\n");
   }
 
-  std::string dir_;
+  // The Evrard sphere (c.params) run to t = 0.1 in a/ (its files then: c.before), continued
+  // from restart_0000 to t_end under a file-size limit of `blocks` (ulimit -f, SIGXFSZ
+  // ignored): c.run.
+  struct Continued {
+    std::string params;
+    std::map<std::string, std::string> before;
+    Result run;
+  };
+  void continue_under_file_limit(const std::string& t_end, int blocks, Continued& c) {
+    c.params = evrard();
+    ASSERT_EQ(run("run " + c.params + " --set time.end=0.1 --set output.dir=" + path("a")).status, 0);
+    c.before = folder_contents(path("a"));
+    c.run = run("run " + c.params + " --set time.end=" + t_end + " --restart " + path("a/restart_0000.hdf5"),
+                "ulimit -f " + std::to_string(blocks) + "; trap '' XFSZ; ");
+  }
+
+  const emden_test::TempDir tmp_{"emden_safety"};
+  const std::string dir_ = tmp_.str();
 };
 
 // Both runs' last snapshot and every energy row are the same bits.
@@ -333,12 +342,11 @@ TEST_F(DataSafety, ASecondRunIsLockedOut) {
 // ------------------------------------------------------------------ write failures
 
 TEST_F(DataSafety, FullDiskFailsTheRunAndKeepsEarlierFiles) {
-  const std::string p = evrard();
-  ASSERT_EQ(run("run " + p + " --set time.end=0.1 --set output.dir=" + path("a")).status, 0);
-  const auto before = folder_contents(path("a"));
   // A file-size limit below one snapshot's size (SIGXFSZ ignored: writes fail with EFBIG).
-  const Result r = run("run " + p + " --set time.end=0.3 --restart " + path("a/restart_0000.hdf5"),
-                       "ulimit -f 100; trap '' XFSZ; ");
+  Continued c;
+  ASSERT_NO_FATAL_FAILURE(continue_under_file_limit("0.3", 100, c));
+  const Result& r = c.run;
+  const auto& before = c.before;
   expect_refused(r, {"snapshot_0002.hdf5", "File too large"}, 1);
   EXPECT_EQ(r.err.rfind("emden: error: ", 0), 0u) << r.err;
   for (const auto& [name, bytes] : before)
@@ -352,20 +360,18 @@ TEST_F(DataSafety, FullDiskFailsTheRunAndKeepsEarlierFiles) {
 TEST_F(DataSafety, AFailedRestartWriteFailsTheRunAndKeepsEarlierFiles) {
   // HDF5 files are written straight to disk (sec2 driver, HDF5's exit handler off): the
   // biggest file failing part-way must still end the run with exit 1 and one line.
-  const std::string p = evrard();
-  ASSERT_EQ(run("run " + p + " --set time.end=0.1 --set output.dir=" + path("a")).status, 0);
-  const auto before = folder_contents(path("a"));
   // Snapshots (~190 kB) fit under a 300 kB file-size limit, restart files (~500 kB) do not
   // (system() runs /bin/sh, whose ulimit -f may count 512-byte blocks: 600 of them).
-  const Result r = run("run " + p + " --set time.end=0.2 --restart " + path("a/restart_0000.hdf5"),
-                       "ulimit -f 600; trap '' XFSZ; ");
+  Continued c;
+  ASSERT_NO_FATAL_FAILURE(continue_under_file_limit("0.2", 600, c));
+  const Result& r = c.run;
   expect_refused(r, {"restart_0001.hdf5", "File too large"}, 1);
-  EXPECT_EQ(folder_contents(path("a"))["restart_0000.hdf5"], before.at("restart_0000.hdf5"));
+  EXPECT_EQ(folder_contents(path("a"))["restart_0000.hdf5"], c.before.at("restart_0000.hdf5"));
   EXPECT_TRUE(fs::exists(path("a/snapshot_0002.hdf5")));
   EXPECT_FALSE(fs::exists(path("a/restart_0001.hdf5")));
   EXPECT_FALSE(fs::exists(path("a/restart_0001.hdf5.tmp")));
   // The earlier restart file still continues the run.
-  const Result ok = run("run " + p + " --set time.end=0.2 --restart " + path("a/restart_0000.hdf5"));
+  const Result ok = run("run " + c.params + " --set time.end=0.2 --restart " + path("a/restart_0000.hdf5"));
   EXPECT_EQ(ok.status, 0) << ok.err;
 }
 

@@ -158,15 +158,23 @@ HydroSettings switch_settings(ViscositySwitch sw) {
   s.decay = 0.2;
   return s;
 }
+// One switch's Hydro on the four particles above (the Hydro holds K and e by reference).
+struct SwitchRig {
+  explicit SwitchRig(ViscositySwitch sw) : hydro(K, e, switch_settings(sw)) {}
+  // The particles after one update by dt.
+  Particles updated(double dt) {
+    Particles p = switch_particles();
+    hydro.update_viscosity_switch(p, dt);
+    return p;
+  }
+  Kernel K;
+  EquationOfState e;
+  Hydro hydro;
+};
 }  // namespace
 
 TEST(ViscositySwitch, NoneHoldsAlphaFixed) {
-  Kernel K;
-  EquationOfState e;
-  const HydroSettings s = switch_settings(ViscositySwitch::None);
-  Hydro hydro(K, e, s);
-  Particles p = switch_particles();
-  hydro.update_viscosity_switch(p, 0.01);
+  Particles p = SwitchRig(ViscositySwitch::None).updated(0.01);
   for (std::size_t i = 0; i < 4; ++i) {
     EXPECT_EQ(p.alpha[i], 0.8);
     EXPECT_EQ(p.dalpha_dt[i], 0.0);
@@ -177,12 +185,7 @@ TEST(ViscositySwitch, NoneHoldsAlphaFixed) {
 //   d alpha/dt = -(alpha - alpha_min) / tau + max(-div v, 0) (alpha_max - alpha),
 //   tau = h / (l c)   (l = viscosity.decay).
 TEST(ViscositySwitch, MorrisMonaghanRate) {
-  Kernel K;
-  EquationOfState e;
-  const HydroSettings s = switch_settings(ViscositySwitch::MorrisMonaghan);
-  Hydro hydro(K, e, s);
-  Particles p = switch_particles();
-  hydro.update_viscosity_switch(p, 0.01);
+  Particles p = SwitchRig(ViscositySwitch::MorrisMonaghan).updated(0.01);
   const double decay0 = -(0.4 - 0.05) * 0.2 * 0.7 / 0.05;           // -0.98 * ... by hand
   EXPECT_NEAR(p.dalpha_dt[0], decay0 + 2.0 * (1.5 - 0.4), 1e-12);   // compression: rises
   EXPECT_NEAR(p.dalpha_dt[1], -(0.4 - 0.05) * 0.2 * 0.8 / 0.10, 1e-12);  // expansion: decays only
@@ -197,13 +200,9 @@ TEST(ViscositySwitch, MorrisMonaghanRate) {
 // (at least alpha_min); alpha jumps up to alpha_loc, else decays towards it as
 // alpha_loc + (alpha - alpha_loc) exp(-dt / tau), tau = h / (l c).
 TEST(ViscositySwitch, CullenDehnenRiseAndDecay) {
-  Kernel K;
-  EquationOfState e;
-  const HydroSettings s = switch_settings(ViscositySwitch::CullenDehnen);
-  Hydro hydro(K, e, s);
-  Particles p = switch_particles();
+  SwitchRig rig(ViscositySwitch::CullenDehnen);
   const double dt = 0.01;
-  hydro.update_viscosity_switch(p, dt);
+  Particles p = rig.updated(dt);
   // particle 0: xi = 1, A = 300, h^2 A = 0.75, alpha_loc = 1.5 * 0.75 / (0.49 + 0.75) > 0.4
   const double loc0 = 1.5 * 0.75 / (0.49 + 0.75);
   EXPECT_NEAR(p.alpha[0], loc0, 1e-14);
@@ -221,7 +220,7 @@ TEST(ViscositySwitch, CullenDehnenRiseAndDecay) {
   Particles q = switch_particles();
   q.ddivv_dt.assign(4, 0.0);
   const int steps = 50;
-  for (int k = 0; k < steps; ++k) hydro.update_viscosity_switch(q, dt);
+  for (int k = 0; k < steps; ++k) rig.hydro.update_viscosity_switch(q, dt);
   for (std::size_t i = 0; i < 4; ++i) {
     const double tau = q.h[i] / (0.2 * q.cs[i]);
     EXPECT_NEAR((q.alpha[i] - 0.05) / 0.35, std::exp(-steps * dt / tau), 1e-12) << i;
@@ -244,15 +243,19 @@ TEST(Hydro, UnconvergedParticlesAreReported) {
     base.h[i] = 0.5;  // far from the answer
     base.id[i] = 1000 + 3 * i;
   }
-  Box open;
+  // One density solve of a copy of base with the given tolerance and iteration limit.
+  auto solve = [&](Particles& p, const HydroSettings& hs) {
+    Hydro hydro(K, e, hs);
+    p = base;
+    Octree tree;
+    tree.build(p, Box(), K.support());
+    return hydro.density(p, tree, 0.0);
+  };
   {  // converges with the defaults
     HydroSettings hs;
     hs.h_tolerance = 1e-6;
-    Hydro hydro(K, e, hs);
-    Particles p = base;
-    Octree tree;
-    tree.build(p, open, K.support());
-    const DensityStats st = hydro.density(p, tree, 0.0);
+    Particles p;
+    const DensityStats st = solve(p, hs);
     EXPECT_EQ(st.unconverged, 0);
     EXPECT_TRUE(st.unconverged_ids.empty());
     EXPECT_LE(st.max_iterations, hs.h_max_iterations);
@@ -261,11 +264,8 @@ TEST(Hydro, UnconvergedParticlesAreReported) {
     HydroSettings hs;
     hs.h_tolerance = 1e-6;
     hs.h_max_iterations = 1;
-    Hydro hydro(K, e, hs);
-    Particles p = base;
-    Octree tree;
-    tree.build(p, open, K.support());
-    const DensityStats st = hydro.density(p, tree, 0.0);
+    Particles p;
+    const DensityStats st = solve(p, hs);
     EXPECT_GT(st.unconverged, 350);
     EXPECT_EQ(st.max_iterations, 1);
     ASSERT_EQ(st.unconverged_ids.size(), 5u);
@@ -281,11 +281,8 @@ TEST(Hydro, UnconvergedParticlesAreReported) {
     HydroSettings hs;
     hs.h_tolerance = 0.0;
     hs.h_max_iterations = 12;
-    Hydro hydro(K, e, hs);
-    Particles p = base;
-    Octree tree;
-    tree.build(p, open, K.support());
-    const DensityStats st = hydro.density(p, tree, 0.0);
+    Particles p;
+    const DensityStats st = solve(p, hs);
     EXPECT_EQ(st.unconverged, static_cast<std::int64_t>(p.size()));
     EXPECT_EQ(st.iterations, 12 * static_cast<std::int64_t>(p.size()));
     ASSERT_EQ(st.unconverged_ids.size(), 5u);

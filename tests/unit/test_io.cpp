@@ -32,27 +32,9 @@ using namespace emden;
 namespace {
 
 using emden_test::slurp;
+using emden_test::TempDir;
 
 // ------------------------------------------------------------------ fixtures and helpers
-
-class TempDir {
- public:
-  TempDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "emden_io_XXXXXX").string();
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    if (!mkdtemp(buf.data())) throw std::runtime_error("mkdtemp failed");
-    dir_ = buf.data();
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(dir_, ec);
-  }
-  std::string file(const std::string& name) const { return dir_ + "/" + name; }
-
- private:
-  std::string dir_;
-};
 
 bool exists(const std::string& path) { return std::filesystem::exists(path); }
 
@@ -345,7 +327,7 @@ Params file_ic_params(const std::string& path) {
 // ==================================================================== snapshots
 
 TEST(IOSnapshot, RoundTripsEveryDatasetBitForBit) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("snapshot_0001.hdf5");
   const std::size_t n = 257;
   Particles p = random_particles(n, 42);
@@ -409,7 +391,7 @@ TEST(IOSnapshot, RoundTripsEveryDatasetBitForBit) {
 // PartType0 dataset with its unit and description (gravity-only ones only with gravity),
 // no other dataset is written, and every field flagged kRestart is in /Restart.
 TEST(IOSnapshot, DatasetsAreTheRegistrysFields) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::size_t n = 33;
   Particles p = random_particles(n, 5);
   sensible_h(p, 3);
@@ -445,7 +427,7 @@ TEST(IOSnapshot, DatasetsAreTheRegistrysFields) {
 }
 
 TEST(IOSnapshot, SmoothingLengthIsSupportTimesH) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("s.hdf5");
   Particles p = random_particles(50, 3);
   sensible_h(p, 4);
@@ -469,7 +451,7 @@ TEST(IOSnapshot, SmoothingLengthIsSupportTimesH) {
 }
 
 TEST(IOSnapshot, HeaderUnitsParametersAndCodeFollowSpec) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("s.hdf5");
   const std::size_t n = 33;
   Particles p = random_particles(n, 5);
@@ -561,7 +543,7 @@ TEST(IOSnapshot, HeaderUnitsParametersAndCodeFollowSpec) {
 }
 
 TEST(IOSnapshot, OpenBoxHasZeroBoxSize) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("s.hdf5");
   Particles p = random_particles(4, 8);
   write_snapshot(path, p, sample_meta(false, false));
@@ -574,7 +556,7 @@ TEST(IOSnapshot, OpenBoxHasZeroBoxSize) {
 }
 
 TEST(IOSnapshot, AtomicWriteReplacesOnlyAfterSuccess) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("snapshot_0000.hdf5");
   Particles a = random_particles(20, 1), b = random_particles(30, 2);
   const SnapshotMeta meta = sample_meta(true, false);
@@ -621,7 +603,7 @@ TEST(IOSnapshot, AtomicWriteReplacesOnlyAfterSuccess) {
 }
 
 TEST(IOSnapshot, EmptyParticleSetIsWrittenButRefusedAsInitialConditions) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("empty.hdf5");
   Particles p;
   write_snapshot(path, p, sample_meta(true, true));
@@ -635,7 +617,7 @@ TEST(IOSnapshot, EmptyParticleSetIsWrittenButRefusedAsInitialConditions) {
 // ==================================================================== foreign files
 
 TEST(IOGadgetFile, MinimalFloat32FileWithMassTableAndNoIDs) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("gadget_ic.hdf5");
   MinimalGadget g;
   g.write(path);
@@ -661,7 +643,7 @@ TEST(IOGadgetFile, MinimalFloat32FileWithMassTableAndNoIDs) {
 }
 
 TEST(IOGadgetFile, SmoothingLengthWithoutSupportRatioLeavesHZero) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("g.hdf5");
   MinimalGadget g;
   g.write(path);
@@ -689,7 +671,7 @@ TEST(IOGadgetFile, SmoothingLengthWithoutSupportRatioLeavesHZero) {
 }
 
 TEST(IOGadgetFile, OtherParticleTypesAreRefused) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   MinimalGadget g;
   const std::string a = tmp.file("with_dm.hdf5");
   g.write(a, /*n_type1=*/7, /*type1_group=*/true);
@@ -705,7 +687,7 @@ TEST(IOGadgetFile, OtherParticleTypesAreRefused) {
 }
 
 TEST(IOGadgetFile, MissingDatasetsAndWrongShapesAreRefused) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   MinimalGadget g;
   const std::string a = tmp.file("novel.hdf5");
   g.write(a, 0, false, /*velocities=*/false);
@@ -745,7 +727,7 @@ TEST(IOGadgetFile, HeadersAndIDsThatWouldChangeThePhysicsAreRefused) {
   // Each would otherwise run without a word with other physics or lose the particles'
   // identities: entropy read as u, a broken periodic box taken as open boundaries or
   // overridden by BoxMax, negative IDs renumbered, float IDs truncated.
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   auto refused = [&](const std::string& name, MinimalGadget g, const std::string& what) {
     const std::string path = tmp.file(name);
     g.write(path);
@@ -823,7 +805,7 @@ TEST(IOGadgetFile, HeadersAndIDsThatWouldChangeThePhysicsAreRefused) {
 TEST(IOGadgetFile, AFilesIdsAreKeptZeroIncludedUnlessAllAreZero) {
   // IDs 0..N-1 (GADGET allows 0) are the particles' identities: kept, not renumbered; a
   // file whose IDs are all 0 (placeholders) is numbered 1..N.
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   auto ids_after = [&](const std::string& name, const std::vector<std::uint64_t>& ids) {
     MinimalGadget g;
     g.box_size = 0.0;
@@ -842,7 +824,7 @@ TEST(IOGadgetFile, AFilesIdsAreKeptZeroIncludedUnlessAllAreZero) {
 
 TEST(IOGadgetFile, ViscosityAlphaOutsideItsRangeIsRefused) {
   // alpha = 1e10 would run (and fail later with a negative u): refused on input.
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   MinimalGadget g;
   g.box_size = 0.0;
   g.extra = [&](H5Writer& w) {
@@ -859,7 +841,7 @@ TEST(IOGadgetFile, ViscosityAlphaOutsideItsRangeIsRefused) {
 
 TEST(IOGadgetFile, TwoParticlesAtOnePositionAreRefusedNamingBoth) {
   // Their pair force would be 0/0 at the first force evaluation.
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   MinimalGadget g;
   for (int k = 0; k < 3; ++k) g.pos[3 * 7 + k] = g.pos[3 * 2 + k];
   g.box_size = 0.0;
@@ -870,7 +852,7 @@ TEST(IOGadgetFile, TwoParticlesAtOnePositionAreRefusedNamingBoth) {
 }
 
 TEST(IOInputFile, NonHdf5MissingAndDirectoryAreInputErrors) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string text = tmp.file("notes.hdf5");
   {
     std::ofstream out(text);
@@ -897,7 +879,7 @@ TEST(IOInputFile, NonHdf5MissingAndDirectoryAreInputErrors) {
 TEST(IORestart, RoundTripsEveryArrayClockAndCounterBitForBit) {
   // Keep this list in step with particles.hpp (the writer static_asserts the same count).
   static_assert(sizeof(Particles) == 29 * sizeof(std::vector<double>), "update this test");
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("restart_0003.hdf5");
   const std::size_t n = 301;
   const Particles p = random_particles(n, 99);
@@ -983,7 +965,7 @@ TEST(IORestart, RoundTripsEveryArrayClockAndCounterBitForBit) {
 }
 
 TEST(IORestart, ParameterLiteralsAreRecovered) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("r.hdf5");
   Particles p = random_particles(3, 1);
   SnapshotMeta meta = sample_meta(false, false);
@@ -1025,7 +1007,7 @@ TEST(IORestart, ParameterLiteralsAreRecovered) {
 }
 
 TEST(IORestart, InvalidStateAndNonRestartFilesAreRefused) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("r.hdf5");
   Particles p = random_particles(5, 2);
   const SnapshotMeta meta = sample_meta(false, false);
@@ -1053,7 +1035,7 @@ TEST(IORestart, InvalidStateAndNonRestartFilesAreRefused) {
 }
 
 TEST(IOSnapshot, LeavesNoHdf5ObjectsOpenOnSuccessOrFailure) {
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   Particles p = random_particles(16, 11);
   SnapshotMeta meta = sample_meta(true, true);
   const std::string snap = tmp.file("s.hdf5"), rst = tmp.file("r.hdf5");
@@ -1079,7 +1061,7 @@ TEST(IOFileRows, ReadRowsReadsExactlyTheSliceOfEachShape) {
   // The parallel readers (IC and restart files on several MPI ranks) read row slices with
   // h5::read_rows: every slice of an (N,) and an (N, 3) dataset, empty ones included, must
   // hold exactly those rows.
-  TempDir tmp;
+  const TempDir tmp("emden_io");
   const std::string path = tmp.file("rows.hdf5");
   const std::size_t n = 11;
   std::vector<double> col(n), vec(3 * n);

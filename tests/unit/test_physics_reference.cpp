@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "sph/hydro.hpp"
+#include "test_setups.hpp"  // particle sets only: no physics
 
 using namespace emden;
 
@@ -42,25 +43,18 @@ void randomise_state(Particles& p, unsigned seed, double mass_total) {
 }
 
 Particles random_periodic(int n, unsigned seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> U(0, 1);
-  Particles p;
-  p.resize(n);
-  for (int i = 0; i < n; ++i) p.pos[i] = Vec3(U(rng), U(rng), U(rng));
+  Particles p = emden_test::seeded_particles(n, seed, 0, 1, [](Particles& q, int i, emden_test::Draws& d) {
+    q.pos[i] = Vec3(d.u(), d.u(), d.u());
+  });
   randomise_state(p, seed + 1, 1.0);
   return p;
 }
 
 Particles clustered_open(int n, unsigned seed) {
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> G(0.0, 1.0);
-  std::uniform_real_distribution<double> U(-1, 1);
-  Particles p;
-  p.resize(n);
-  for (int i = 0; i < n; ++i) {
+  Particles p = emden_test::seeded_particles(n, seed, -1, 1, [](Particles& q, int i, emden_test::Draws& d) {
     const double s = (i % 3 == 0) ? 0.05 : 0.3;
-    p.pos[i] = i % 7 == 0 ? Vec3(U(rng), U(rng), U(rng)) : Vec3(s * G(rng), s * G(rng), s * G(rng));
-  }
+    q.pos[i] = i % 7 == 0 ? Vec3(d.u(), d.u(), d.u()) : Vec3(s * d.g(), s * d.g(), s * d.g());
+  });
   randomise_state(p, seed + 1, 1.0);
   return p;
 }
@@ -234,6 +228,23 @@ Particles make_set(int s, unsigned seed) {
 
 class ReferenceLoops : public ::testing::TestWithParam<Case> {};
 
+// h solved tightly (tolerance tol, at most 100 evaluations) at the kernel's own hfact.
+HydroSettings tight_h(const Kernel& K, double tol) {
+  HydroSettings hs;
+  hs.hfact = K.default_hfact();
+  hs.h_tolerance = tol;
+  hs.h_max_iterations = 100;
+  return hs;
+}
+
+// The code's density stage on an open set; its tree is returned for later stages.
+Octree solve_density_open(const Hydro& hydro, Particles& p) {
+  Octree tree;
+  tree.build(p, Box(), hydro.kernel().support());
+  hydro.density(p, tree, 0.0);
+  return tree;
+}
+
 }  // namespace
 
 // The tree code's density stage and forces equal the brute-force reference to round-off, for
@@ -245,10 +256,7 @@ TEST_P(ReferenceLoops, TreeCodeMatchesBruteForce) {
   EquationOfState eos;
   eos.type = EosType::Ideal;
   eos.gamma = 5.0 / 3.0;
-  HydroSettings hs;
-  hs.hfact = K.default_hfact();
-  hs.h_tolerance = 1e-10;
-  hs.h_max_iterations = 100;
+  HydroSettings hs = tight_h(K, 1e-10);
   hs.viscosity_switch = ViscositySwitch::None;
   hs.beta = 2.0;
   hs.conductivity = true;
@@ -317,16 +325,9 @@ TEST_P(ReferenceKernels, OmegaEqualsFiniteDifferenceOfDensity) {
   Kernel K(GetParam());
   EquationOfState eos;
   eos.gamma = 5.0 / 3.0;
-  HydroSettings hs;
-  hs.hfact = K.default_hfact();
-  hs.h_tolerance = 1e-10;
-  hs.h_max_iterations = 100;
-  Hydro hydro(K, eos, hs);
+  Hydro hydro(K, eos, tight_h(K, 1e-10));
   Particles p = clustered_open(800, 5);
-  Box open;
-  Octree tree;
-  tree.build(p, open, K.support());
-  hydro.density(p, tree, 0.0);
+  solve_density_open(hydro, p);
   double omega_min = 1e300, omega_max = -1e300;
   for (std::size_t i = 0; i < p.size(); i += 3) {
     auto rho_at = [&](double h) {
@@ -354,11 +355,7 @@ TEST_P(ReferenceKernels, DivergenceAndCurlOfLinearFieldsAreExact) {
   Kernel K(GetParam());
   EquationOfState eos;
   eos.gamma = 5.0 / 3.0;
-  HydroSettings hs;
-  hs.hfact = K.default_hfact();
-  hs.h_tolerance = 1e-12;
-  hs.h_max_iterations = 100;
-  Hydro hydro(K, eos, hs);
+  Hydro hydro(K, eos, tight_h(K, 1e-12));
   const int n = 14;
   const double dx = 0.1;
   Particles p = cubic_lattice_open(n, dx);
@@ -376,11 +373,8 @@ TEST_P(ReferenceKernels, DivergenceAndCurlOfLinearFieldsAreExact) {
     return std::sqrt(std::pow(A[2][1] - A[1][2], 2) + std::pow(A[0][2] - A[2][0], 2) + std::pow(A[1][0] - A[0][1], 2));
   };
   const double tr1 = A1[0][0] + A1[1][1] + A1[2][2], tr2 = A2[0][0] + A2[1][1] + A2[2][2];
-  Box open;
-  Octree tree;
   set_field(A1);
-  tree.build(p, open, K.support());
-  hydro.density(p, tree, 0.0);
+  Octree tree = solve_density_open(hydro, p);
   // Interior: the whole support (<= 3.2 dx for every kernel at its default hfact) in the lattice.
   const double margin = 3.6 * dx, top = (n - 1) * dx - margin;
   auto interior = [&](const Vec3& x) {
@@ -415,20 +409,14 @@ TEST_P(ReferenceKernels, EveryPairwiseTermIsAntisymmetric) {
   eos.gamma = 5.0 / 3.0;
   for (int term = 0; term < 4; ++term) {
     for (int pair_only = 0; pair_only < 1; ++pair_only) {
-      HydroSettings hs;
-      hs.hfact = K.default_hfact();
-      hs.h_tolerance = 1e-10;
-      hs.h_max_iterations = 100;
+      HydroSettings hs = tight_h(K, 1e-10);
       hs.viscosity_switch = ViscositySwitch::None;
       hs.conductivity = term == 2;
       hs.gravity_grad_h = term == 3;
       hs.beta = term == 1 ? 2.0 : 0.0;
       Hydro hydro(K, eos, hs);
       Particles p = clustered_open(600, 23 + pair_only);
-      Box open;
-      Octree tree;
-      tree.build(p, open, K.support());
-      hydro.density(p, tree, 0.0);
+      const Octree tree = solve_density_open(hydro, p);
       const std::size_t n = p.size();
       for (std::size_t i = 0; i < n; ++i) {
         if (term == 0) p.alpha[i] = 0.0;                       // pressure only

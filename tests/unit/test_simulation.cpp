@@ -6,43 +6,23 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <random>
 
 #include "ics/initial_conditions.hpp"
 #include "integrate/simulation.hpp"
 #include "io/snapshot.hpp"
 #include "io/ic_reader.hpp"
+#include "test_files.hpp"
+#include "test_setups.hpp"
 
 using namespace emden;
 namespace fs = std::filesystem;
 
 namespace {
 
-// A periodic box with a random velocity field: shocks, shear, viscosity and conduction all act.
-Params turbulent_box_params(int particles) {
-  Params p;
-  p.set("ic.generator", std::string("uniform"));
-  p.set("ic.particles", std::int64_t(particles));
-  p.set("ic.lattice", std::string("cubic"));
-  p.set("ic.pressure", 1.0);
-  p.set("eos.gamma", 5.0 / 3.0);
-  p.set("time.end", 1.0);
-  return p;
-}
-
-void stir(Particles& p, unsigned seed, double amplitude) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> U(-1, 1);
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    p.vel[i] = amplitude * Vec3(U(rng), U(rng), U(rng));
-    p.u[i] *= 1.0 + 0.5 * U(rng);
-  }
-}
-
-std::string temp_dir() {
-  char tmpl[] = "/tmp/emden_sim_XXXXXX";
-  return mkdtemp(tmpl);
-}
+using emden_test::evrard_params;
+using emden_test::stir;
+using emden_test::TempDir;
+using emden_test::turbulent_box_params;
 
 }  // namespace
 
@@ -85,7 +65,8 @@ TEST(Simulation, BitwiseReproducibleForFixedThreadCountAndAcrossCounts) {
 }
 
 TEST(Simulation, RestartContinuesBitwiseIdentically) {
-  const std::string dir = temp_dir();
+  const TempDir tmp("emden_sim");
+  const std::string& dir = tmp.str();
   auto params_for = [&](const std::string& sub, double t_end) {
     Params params = turbulent_box_params(1000);
     params.set("output.dir", dir + "/" + sub);
@@ -124,11 +105,11 @@ TEST(Simulation, RestartContinuesBitwiseIdentically) {
   EXPECT_EQ(0, std::memcmp(a.h.data(), b.h.data(), a.size() * sizeof(double)));
   EXPECT_EQ(0, std::memcmp(a.alpha.data(), b.alpha.data(), a.size() * sizeof(double)));
   EXPECT_EQ(0, std::memcmp(a.id.data(), b.id.data(), a.size() * sizeof(std::uint64_t)));
-  fs::remove_all(dir);
 }
 
 TEST(Simulation, OutputsLandExactlyOnRequestedTimes) {
-  const std::string dir = temp_dir();
+  const TempDir tmp("emden_sim");
+  const std::string& dir = tmp.str();
   Params params = turbulent_box_params(512);
   params.set("output.dir", dir);
   params.set("output.snapshot_interval", 0.01);
@@ -147,15 +128,10 @@ TEST(Simulation, OutputsLandExactlyOnRequestedTimes) {
     EXPECT_EQ(back.time, k == 3 ? 0.03 : k * 0.01) << name;
   }
   EXPECT_FALSE(fs::exists(dir + "/snapshot_0004.hdf5"));
-  fs::remove_all(dir);
 }
 
 TEST(Simulation, SelfGravitatingRunConservesMomentumAndAngularMomentum) {
-  Params params;
-  params.set("ic.generator", std::string("evrard"));
-  params.set("ic.particles", std::int64_t(1500));
-  params.set("eos.gamma", 5.0 / 3.0);
-  params.set("gravity.enabled", true);
+  Params params = evrard_params(1500);
   params.set("gravity.solver", std::string("direct"));
   params.set("conductivity.signal", std::string("velocity"));
   Simulation sim(params);

@@ -9,37 +9,22 @@
 #include <cmath>
 #include <cstdlib>
 #include <map>
-#include <random>
 #include <vector>
 
 #include "gravity/gravity.hpp"
 #include "ics/initial_conditions.hpp"
 #include "integrate/simulation.hpp"
 #include "sph/hydro.hpp"
+#include "test_setups.hpp"
 
 using namespace emden;
 
 namespace {
 
-void stir(Particles& p, unsigned seed, double amplitude) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> U(-1, 1);
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    p.vel[i] = amplitude * Vec3(U(rng), U(rng), U(rng));
-    p.u[i] *= 1.0 + 0.5 * U(rng);
-  }
-}
+using emden_test::evrard_params;
+using emden_test::stir;
 
-Params box_params() {
-  Params p;
-  p.set("ic.generator", std::string("uniform"));
-  p.set("ic.particles", std::int64_t(1000));
-  p.set("ic.lattice", std::string("cubic"));
-  p.set("ic.pressure", 1.0);
-  p.set("eos.gamma", 5.0 / 3.0);
-  p.set("time.end", 1.0);
-  return p;
-}
+Params box_params() { return emden_test::turbulent_box_params(1000); }
 
 }  // namespace
 
@@ -172,22 +157,15 @@ void own_gravity(const Particles& p, const Kernel& K, double eps_fixed, std::vec
 }
 
 Particles plummer_like(int n, unsigned seed) {
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> G(0, 1);
-  std::uniform_real_distribution<double> U(-1, 1);
-  Particles p;
-  p.resize(n);
-  for (int i = 0; i < n; ++i) {
+  return emden_test::seeded_particles(n, seed, -1, 1, [n](Particles& p, int i, emden_test::Draws& d) {
     const double s = i % 4 == 0 ? 0.05 : 0.3;
-    p.pos[i] = Vec3(s * G(rng), s * G(rng), s * G(rng));
-    p.vel[i] = Vec3(U(rng), U(rng), U(rng));
-    p.mass[i] = (1.0 + 0.5 * U(rng)) / n;
-    p.u[i] = 0.5 + 0.3 * U(rng);
+    p.pos[i] = Vec3(s * d.g(), s * d.g(), s * d.g());
+    p.vel[i] = Vec3(d.u(), d.u(), d.u());
+    p.mass[i] = (1.0 + 0.5 * d.u()) / n;
+    p.u[i] = 0.5 + 0.3 * d.u();
     p.h[i] = 0.1;
     p.alpha[i] = 0.5;
-    p.id[i] = i + 1;
-  }
-  return p;
+  });
 }
 
 }  // namespace
@@ -315,11 +293,7 @@ TEST(GravityReference, AdaptiveSofteningConservesEnergyWithZeta) {
 // with a direct summation written here to the requested tolerance.  A fixed softening keeps
 // the grad-h term out of acc_grav, so the run's acc_grav is the tree's alone.
 TEST(GravityReference, RelativeCriterionInsideARun) {
-  Params params;
-  params.set("ic.generator", std::string("evrard"));
-  params.set("ic.particles", std::int64_t(2000));
-  params.set("eos.gamma", 5.0 / 3.0);
-  params.set("gravity.enabled", true);
+  Params params = evrard_params(2000);
   params.set("gravity.criterion", std::string("relative"));
   params.set("gravity.error_tolerance", 0.002);
   params.set("gravity.softening", 0.02);
@@ -425,6 +399,20 @@ TubeResult run_tube(const std::string& sw, bool balsara, double decay) {
   return r;
 }
 
+// A switch at work: alpha well above alpha_min at the shock and at alpha_min ahead of it.
+void expect_rises_in_the_shock(const TubeResult& r) {
+  EXPECT_GT(r.alpha_front_max, 0.2);
+  EXPECT_LT(r.alpha_ahead_max, 0.06);
+}
+
+// ... and behind it alpha decays at half to twice the predicted rate, over enough particles.
+void expect_rises_and_decays(const TubeResult& r) {
+  expect_rises_in_the_shock(r);
+  ASSERT_GT(r.decay_samples, 20);
+  EXPECT_GT(r.decay_ratio, 0.5);
+  EXPECT_LT(r.decay_ratio, 2.0);
+}
+
 }  // namespace
 
 TEST(SwitchShockTube, NoneKeepsAlphaFixed) {
@@ -434,27 +422,15 @@ TEST(SwitchShockTube, NoneKeepsAlphaFixed) {
 }
 
 TEST(SwitchShockTube, MorrisMonaghanRisesInTheShockAndDecaysBehindIt) {
-  const TubeResult r = run_tube("morris_monaghan", false, 0.3);
-  EXPECT_GT(r.alpha_front_max, 0.2);
-  EXPECT_LT(r.alpha_ahead_max, 0.06);
-  ASSERT_GT(r.decay_samples, 20);
-  EXPECT_GT(r.decay_ratio, 0.5);
-  EXPECT_LT(r.decay_ratio, 2.0);
+  expect_rises_and_decays(run_tube("morris_monaghan", false, 0.3));
 }
 
 TEST(SwitchShockTube, CullenDehnenRisesInTheShockAndDecaysBehindIt) {
-  const TubeResult r = run_tube("cullen_dehnen", false, 0.3);
-  EXPECT_GT(r.alpha_front_max, 0.2);
-  EXPECT_LT(r.alpha_ahead_max, 0.06);
-  ASSERT_GT(r.decay_samples, 20);
-  EXPECT_GT(r.decay_ratio, 0.5);
-  EXPECT_LT(r.decay_ratio, 2.0);
+  expect_rises_and_decays(run_tube("cullen_dehnen", false, 0.3));
 }
 
 TEST(SwitchShockTube, CullenDehnenWithBalsaraRisesInTheShock) {
   // A 1D shock has no curl: the Balsara limiter leaves alpha alone (alpha is the switch's;
   // the limiter acts in the force), so the switch behaves as without it.
-  const TubeResult r = run_tube("cullen_dehnen", true, 0.3);
-  EXPECT_GT(r.alpha_front_max, 0.2);
-  EXPECT_LT(r.alpha_ahead_max, 0.06);
+  expect_rises_in_the_shock(run_tube("cullen_dehnen", true, 0.3));
 }

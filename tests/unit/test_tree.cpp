@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <random>
 
+#include "test_setups.hpp"
 #include "tree/octree.hpp"
 #include "util/simd_level.hpp"
 
@@ -12,24 +13,17 @@ using namespace emden;
 namespace {
 
 Particles random_particles(int n, unsigned seed, bool clustered, const Box& box) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  std::normal_distribution<double> G(0.0, 1.0);
-  Particles p;
-  p.resize(n);
-  for (int i = 0; i < n; ++i) {
+  return emden_test::seeded_particles(n, seed, 0, 1, [&](Particles& p, int i, emden_test::Draws& d) {
     Vec3 x;
     if (clustered && i % 2 == 0) {  // half the points in a tight Gaussian clump
-      x = Vec3(0.3 + 0.03 * G(rng), 0.6 + 0.03 * G(rng), 0.5 + 0.03 * G(rng));
+      x = Vec3(0.3 + 0.03 * d.g(), 0.6 + 0.03 * d.g(), 0.5 + 0.03 * d.g());
     } else {
-      x = Vec3(U(rng), U(rng), U(rng));
+      x = Vec3(d.u(), d.u(), d.u());
     }
     p.pos[i] = box.periodic ? box.wrap(x) : x;
-    p.id[i] = i + 1;
     p.mass[i] = 1.0 / n;
-    p.h[i] = 0.02 + 0.08 * U(rng);
-  }
-  return p;
+    p.h[i] = 0.02 + 0.08 * d.u();
+  });
 }
 
 void check_against_brute_force(bool periodic, bool clustered) {

@@ -46,6 +46,23 @@ std::pair<double, double> finite_difference_div_curl(const TurbulentField& f) {
   return {div2 / N, curl2 / N};
 }
 
+// A pure solenoidal or compressive field (n = 32, index 4, seed 3): all the power in its own
+// part, and by centred differences (independent of the spectral projection; not zero, the
+// difference operator is not the spectral one) the other derivative under 5 % of its own.
+emden::PowerDecomposition expect_pure_field(TurbulenceMode mode) {
+  const bool solenoidal = mode == TurbulenceMode::Solenoidal;
+  const TurbulentField f = emden::make_turbulent_field(32, 1.0, 4.0, mode, 3);
+  const emden::PowerDecomposition d = emden::decompose_power(f);
+  EXPECT_LT(solenoidal ? d.compressive_fraction() : d.solenoidal_fraction(), 1e-20);
+  EXPECT_NEAR(solenoidal ? d.solenoidal_fraction() : d.compressive_fraction(), 1.0, 1e-12);
+  const auto [div2, curl2] = finite_difference_div_curl(f);
+  const double other = solenoidal ? div2 : curl2, own = solenoidal ? curl2 : div2;
+  EXPECT_LT(other, 0.05 * own);  // the mixed field: ~0.5 (div/curl), ~2 (curl/div)
+  std::printf("%s: %s (centred differences) = %.3g\n", solenoidal ? "solenoidal" : "compressive",
+              solenoidal ? "<div^2>/<|curl|^2>" : "<|curl|^2>/<div^2>", other / own);
+  return d;
+}
+
 }  // namespace
 
 TEST(Turbulence, SpectralSlopeIndex4) {
@@ -69,27 +86,11 @@ TEST(Turbulence, SpectralSlopeIndex2) {
 }
 
 TEST(Turbulence, SolenoidalFieldIsDivergenceFree) {
-  const TurbulentField f = emden::make_turbulent_field(32, 1.0, 4.0, TurbulenceMode::Solenoidal, 3);
-  const emden::PowerDecomposition d = emden::decompose_power(f);
-  EXPECT_LT(d.compressive_fraction(), 1e-20);
-  EXPECT_NEAR(d.solenoidal_fraction(), 1.0, 1e-12);
+  const emden::PowerDecomposition d = expect_pure_field(TurbulenceMode::Solenoidal);
   EXPECT_NEAR(d.total, 1.0, 1e-12);  // rms speed 1 (Parseval)
-  // Centred differences, independently: the divergence is small though not zero (the
-  // difference operator is not the spectral one), compared with the curl.
-  const auto [div2, curl2] = finite_difference_div_curl(f);
-  EXPECT_LT(div2, 0.05 * curl2);  // ~0.5 for the mixed field
-  std::printf("solenoidal: <div^2>/<|curl|^2> (centred differences) = %.3g\n", div2 / curl2);
 }
 
-TEST(Turbulence, CompressiveFieldIsCurlFree) {
-  const TurbulentField f = emden::make_turbulent_field(32, 1.0, 4.0, TurbulenceMode::Compressive, 3);
-  const emden::PowerDecomposition d = emden::decompose_power(f);
-  EXPECT_LT(d.solenoidal_fraction(), 1e-20);
-  EXPECT_NEAR(d.compressive_fraction(), 1.0, 1e-12);
-  const auto [div2, curl2] = finite_difference_div_curl(f);
-  EXPECT_LT(curl2, 0.05 * div2);  // ~2 for the mixed field
-  std::printf("compressive: <|curl|^2>/<div^2> (centred differences) = %.3g\n", curl2 / div2);
-}
+TEST(Turbulence, CompressiveFieldIsCurlFree) { expect_pure_field(TurbulenceMode::Compressive); }
 
 TEST(Turbulence, MixedFieldIsTheNaturalMixture) {
   const TurbulentField f = emden::make_turbulent_field(64, 1.0, 2.0, TurbulenceMode::Mixed, 5);

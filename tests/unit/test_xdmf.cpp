@@ -32,20 +32,7 @@ using emden_test::slurp;
 
 namespace fs = std::filesystem;
 
-struct TmpDir {
-  std::string dir;
-  TmpDir() {
-    std::string t = (fs::temp_directory_path() / "emden_xdmf_XXXXXX").string();
-    std::vector<char> b(t.begin(), t.end());
-    b.push_back('\0');
-    if (!mkdtemp(b.data())) throw std::runtime_error("mkdtemp");
-    dir = b.data();
-  }
-  ~TmpDir() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-};
+using emden_test::TempDir;
 
 
 // ---------------------------------------------------------------- a strict XML parser
@@ -304,28 +291,28 @@ TEST(Xdmf, StrictParserRejectsMalformedXml) {
 }
 
 TEST(Xdmf, SnapshotFilesAndSeriesAreStrictXdmfPointingAtTheData) {
-  TmpDir tmp;
+  const TempDir tmp("emden_xdmf");
   const std::size_t n = 50;
   const Particles p = star(n);
-  write_snapshot(tmp.dir + "/snapshot_0000.hdf5", p, meta_at(0.0));
-  write_snapshot(tmp.dir + "/snapshot_0001.hdf5", p, meta_at(0.25));
+  write_snapshot(tmp.file("snapshot_0000.hdf5"), p, meta_at(0.0));
+  write_snapshot(tmp.file("snapshot_0001.hdf5"), p, meta_at(0.25));
   SnapshotMeta nograv = meta_at(0.5);
   nograv.gravity = false;
-  write_snapshot(tmp.dir + "/snapshot_0002.hdf5", p, nograv);
+  write_snapshot(tmp.file("snapshot_0002.hdf5"), p, nograv);
   // Not a run snapshot: no XDMF file; an IC file named like one: none either.
-  write_snapshot(tmp.dir + "/other.hdf5", p, meta_at(0.0));
+  write_snapshot(tmp.file("other.hdf5"), p, meta_at(0.0));
   SnapshotMeta ic = meta_at(0.0);
   ic.initial_conditions = true;
-  fs::create_directory(tmp.dir + "/ics");
-  write_snapshot(tmp.dir + "/ics/snapshot_0000.hdf5", p, ic);
-  EXPECT_FALSE(fs::exists(tmp.dir + "/other.xmf"));
-  EXPECT_FALSE(fs::exists(tmp.dir + "/ics/snapshot_0000.xmf"));
-  for (const auto& e : fs::directory_iterator(tmp.dir))
+  fs::create_directory(tmp.file("ics"));
+  write_snapshot(tmp.file("ics/snapshot_0000.hdf5"), p, ic);
+  EXPECT_FALSE(fs::exists(tmp.file("other.xmf")));
+  EXPECT_FALSE(fs::exists(tmp.file("ics/snapshot_0000.xmf")));
+  for (const auto& e : fs::directory_iterator(tmp.str()))
     EXPECT_NE(e.path().extension(), ".tmp") << e.path();
 
   const double times[] = {0.0, 0.25, 0.5};
   for (int k = 0; k < 3; ++k) {
-    const std::string xmf = tmp.dir + "/snapshot_000" + std::to_string(k) + ".xmf";
+    const std::string xmf = tmp.file("snapshot_000" + std::to_string(k) + ".xmf");
     ASSERT_TRUE(fs::exists(xmf));
     std::unique_ptr<Node> root;
     ASSERT_NO_THROW(root = parse(slurp(xmf))) << xmf;
@@ -335,9 +322,9 @@ TEST(Xdmf, SnapshotFilesAndSeriesAreStrictXdmfPointingAtTheData) {
     ASSERT_EQ(dom.size(), 1u);
     auto grids = dom[0]->all("Grid");
     ASSERT_EQ(grids.size(), 1u);
-    check_grid(*grids[0], tmp.dir, n, times[k], k < 2);
+    check_grid(*grids[0], tmp.str(), n, times[k], k < 2);
   }
-  const std::string series = tmp.dir + "/snapshots.xmf";
+  const std::string series = tmp.file("snapshots.xmf");
   ASSERT_TRUE(fs::exists(series));
   std::unique_ptr<Node> root;
   ASSERT_NO_THROW(root = parse(slurp(series)));
@@ -349,7 +336,7 @@ TEST(Xdmf, SnapshotFilesAndSeriesAreStrictXdmfPointingAtTheData) {
   EXPECT_EQ(coll[0]->attrs.at("CollectionType"), "Temporal");
   auto grids = coll[0]->all("Grid");
   ASSERT_EQ(grids.size(), 3u);
-  for (int k = 0; k < 3; ++k) check_grid(*grids[k], tmp.dir, n, times[k], k < 2);
+  for (int k = 0; k < 3; ++k) check_grid(*grids[k], tmp.str(), n, times[k], k < 2);
 }
 
 // ParaView itself (Debian's paraview + python3-paraview: pvpython).  Skipped with a reason
@@ -358,18 +345,18 @@ TEST(Xdmf, ParaViewOpensTheSeries) {
   if (std::system("command -v pvpython > /dev/null 2>&1") != 0)
     GTEST_SKIP() << "pvpython not installed (Debian packages paraview, python3-paraview): "
                     "ParaView check skipped";
-  TmpDir tmp;
+  const TempDir tmp("emden_xdmf");
   const std::size_t n = 64;
   const Particles p = star(n);
-  write_snapshot(tmp.dir + "/snapshot_0000.hdf5", p, meta_at(0.0));
+  write_snapshot(tmp.file("snapshot_0000.hdf5"), p, meta_at(0.0));
   Particles q = p;
   for (double& r : q.rho) r *= 2;
-  write_snapshot(tmp.dir + "/snapshot_0001.hdf5", q, meta_at(0.5));
-  const std::string script = tmp.dir + "/pv.py", out = tmp.dir + "/pv.txt";
+  write_snapshot(tmp.file("snapshot_0001.hdf5"), q, meta_at(0.5));
+  const std::string script = tmp.file("pv.py"), out = tmp.file("pv.txt");
   {
     std::ofstream s(script);
     s << "from paraview.simple import *\n"
-         "r = OpenDataFile(r'" << tmp.dir << "/snapshots.xmf')\n"
+         "r = OpenDataFile(r'" << tmp.file("snapshots.xmf") << "')\n"
          "times = list(r.TimestepValues)\n"
          "with open(r'" << out << "', 'w') as f:\n"
          "    f.write('times %d\\n' % len(times))\n"
@@ -382,10 +369,10 @@ TEST(Xdmf, ParaViewOpensTheSeries) {
          "        vel = d.GetPointData().GetArray('Velocities').GetNumberOfComponents()\n"
          "        f.write('%g %d %.17g %.17g %d\\n' % (t, d.GetNumberOfPoints(), rho[0], rho[1], vel))\n";
   }
-  const std::string cmd = "cd '" + tmp.dir + "' && timeout 120 pvpython --force-offscreen-rendering '" +
+  const std::string cmd = "cd '" + tmp.str() + "' && timeout 120 pvpython --force-offscreen-rendering '" +
                           script + "' > pv.log 2>&1";
   const int rc = std::system(cmd.c_str());
-  ASSERT_EQ(rc, 0) << "pvpython failed:\n" << slurp(tmp.dir + "/pv.log");
+  ASSERT_EQ(rc, 0) << "pvpython failed:\n" << slurp(tmp.file("pv.log"));
   std::istringstream in(slurp(out));
   std::string word;
   int nt = 0;

@@ -2,6 +2,8 @@
 # Validation tests: run the test problems at small N and compare with analytic or
 # independent solutions.  Bounds come from analytic estimates or two-resolution convergence
 # checks, each said where it is set (docs/validation.md).
+# Usage: run_all.sh [CASE...]: the named checks only (yt_reads reads sod's and
+# evrard_energy's files), all of them when none is named.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 PYTHON=${PYTHON:-/usr/bin/python3}
@@ -16,9 +18,11 @@ QUIET="--set output.progress_interval=1e9"
 passed=0
 failed=0
 failures=()
+selected=("$@")  # case names to run (all when none are given)
 check() {  # check NAME COMMAND...
   local name=$1
   shift
+  if [ ${#selected[@]} -gt 0 ] && [[ " ${selected[*]} " != *" $name "* ]]; then return 0; fi
   local t0=$SECONDS
   if "$@" >"$OUT/$name.log" 2>&1; then
     passed=$((passed + 1))
@@ -41,16 +45,8 @@ converges() {  # converges COARSE_LOG FINE_LOG RATIO NAME...
   shift 3
   $PYTHON - "$coarse" "$fine" "$ratio" "$@" <<'PY'
 import sys
-def values(path):
-    out = {}
-    for line in open(path):
-        if " = " in line:
-            k, v = line.split(" = ", 1)
-            try:
-                out[k.strip()] = float(v.split()[0])
-            except ValueError:
-                pass
-    return out
+sys.path.insert(0, "tests/validation")
+from log_values import values
 c, f = values(sys.argv[1]), values(sys.argv[2])
 ratio = float(sys.argv[3])
 ok = True
@@ -95,16 +91,8 @@ sedov() {
       tee "$OUT/sedov32.txt" &&
     $PYTHON - "$OUT/sedov16.txt" "$OUT/sedov32.txt" <<'PY' &&
 import sys
-def values(path):
-    out = {}
-    for line in open(path):
-        if " = " in line:
-            k, v = line.split(" = ", 1)
-            try:
-                out[k.strip()] = float(v.split()[0])
-            except ValueError:
-                pass
-    return out
+sys.path.insert(0, "tests/validation")
+from log_values import values
 c, f = values(sys.argv[1]), values(sys.argv[2])
 exact = f["peak_density_exact"]
 dc, df = 1 - c["peak_density"] / exact, 1 - f["peak_density"] / exact
@@ -173,13 +161,11 @@ evrard_fixed_softening() {
 }
 restart_bitwise() {
   local d="$OUT/restart"
-  $EMDEN run params/sod.toml $QUIET --set output.dir="\"$d/full\"" --set ic.spacing=0.03125 \
-    --set ic.cross_section=12 --set time.end=0.06 --set output.snapshot_interval=0.03 &&
-    $EMDEN run params/sod.toml $QUIET --set output.dir="\"$d/part\"" --set ic.spacing=0.03125 \
-      --set ic.cross_section=12 --set time.end=0.03 --set output.snapshot_interval=0.03 &&
-    $EMDEN run params/sod.toml $QUIET --set output.dir="\"$d/part\"" --set ic.spacing=0.03125 \
-      --set ic.cross_section=12 --set time.end=0.06 --set output.snapshot_interval=0.03 \
-      --restart "$d/part/restart_0000.hdf5" &&
+  tube() {  # tube FOLDER T_END [ARGS...]: the small Sod tube into $d/FOLDER to T_END
+    $EMDEN run params/sod.toml $QUIET --set output.dir="\"$d/$1\"" --set ic.spacing=0.03125 \
+      --set ic.cross_section=12 --set time.end="$2" --set output.snapshot_interval=0.03 "${@:3}"
+  }
+  tube full 0.06 && tube part 0.03 && tube part 0.06 --restart "$d/part/restart_0000.hdf5" &&
     $PYTHON tests/validation/compare_snapshots.py "$d/full/snapshot_0002.hdf5" "$d/part/snapshot_0002.hdf5"
 }
 polytrope_equilibrium() {
