@@ -5,23 +5,32 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 #include "ics/initial_conditions.hpp"
 #include "integrate/simulation.hpp"
 
 using namespace emden;
 
-TEST(EnergyBookkeeping, BarotropicCloudConservesEnergyWithTheLostHeating) {
+namespace {
+// A self-gravitating turbulent cloud (turbulence grid 16^3) with the given equation of state.
+Params cloud_params(int particles, const std::string& eos, double t_end) {
   Params p;
   p.set("ic.generator", std::string("turbulent_cloud"));
-  p.set("ic.particles", std::int64_t(1500));
+  p.set("ic.particles", std::int64_t(particles));
   p.set("ic.turb_grid", std::int64_t(16));
-  p.set("eos.type", std::string("barotropic"));
+  p.set("eos.type", eos);
+  p.set("gravity.enabled", true);
+  p.set("time.end", t_end);
+  return p;
+}
+}  // namespace
+
+TEST(EnergyBookkeeping, BarotropicCloudConservesEnergyWithTheLostHeating) {
+  Params p = cloud_params(1500, "barotropic", 0.2);
   p.set("eos.cs", 0.1);
   p.set("eos.rho_crit", 1000.0);
-  p.set("gravity.enabled", true);
   p.set("conductivity.enabled", false);
-  p.set("time.end", 0.2);
   Simulation sim(p);
   sim.start(make_initial_conditions(p));
   const Energies e0 = sim.energies();
@@ -43,13 +52,7 @@ TEST(EnergyBookkeeping, BarotropicCloudConservesEnergyWithTheLostHeating) {
 }
 
 TEST(EnergyBookkeeping, IdealGasLosesNothing) {
-  Params p;
-  p.set("ic.generator", std::string("turbulent_cloud"));
-  p.set("ic.particles", std::int64_t(800));
-  p.set("ic.turb_grid", std::int64_t(16));
-  p.set("eos.type", std::string("ideal"));
-  p.set("gravity.enabled", true);
-  p.set("time.end", 0.05);
+  const Params p = cloud_params(800, "ideal", 0.05);
   Simulation sim(p);
   sim.start(make_initial_conditions(p));
   for (int k = 0; k < 5; ++k) sim.step(sim.timestep());

@@ -3,10 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <random>
 #include <string>
 
 #include "sph/hydro.hpp"
+#include "test_setups.hpp"
 
 using namespace emden;
 
@@ -31,6 +31,16 @@ double dudrho_fd(const EquationOfState& e, double rho) {
 double dPdrho_fd(const EquationOfState& e, double rho) {
   const double d = 1e-5 * rho;
   return (e.pressure(rho + d, 0.0) - e.pressure(rho - d, 0.0)) / (2 * d);
+}
+
+// n particles in a Gaussian blob (sigma 0.3) about the origin, ids 1..n.
+Particles gaussian_blob(int n, unsigned seed, double mass, double u, double h) {
+  return emden_test::seeded_particles(n, seed, 0, 1, [&](Particles& p, int i, emden_test::Draws& d) {
+    p.pos[i] = Vec3(0.3 * d.g(), 0.3 * d.g(), 0.3 * d.g());
+    p.mass[i] = mass;
+    p.u[i] = u;
+    p.h[i] = h;
+  });
 }
 
 }  // namespace
@@ -102,17 +112,7 @@ TEST(Eos, DensitySetsUFromRhoForNonEvolvingEos) {
     HydroSettings hs;
     hs.hfact = 1.2;
     Hydro hydro(K, e, hs);
-    std::mt19937_64 rng(3);
-    std::normal_distribution<double> G(0, 0.3);
-    Particles p;
-    p.resize(500);
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      p.pos[i] = Vec3(G(rng), G(rng), G(rng));
-      p.mass[i] = 0.01;
-      p.u[i] = 77.0;  // stale value that must be replaced
-      p.h[i] = 0.1;
-      p.id[i] = i + 1;
-    }
+    Particles p = gaussian_blob(500, 3, 0.01, 77.0, 0.1);  // u: a stale value that must be replaced
     Box open;
     Octree tree;
     tree.build(p, open, K.support());
@@ -232,17 +232,8 @@ TEST(Hydro, UnconvergedParticlesAreReported) {
   Kernel K("cubic");
   EquationOfState e;
   e.gamma = 5.0 / 3.0;
-  std::mt19937_64 rng(9);
-  std::normal_distribution<double> G(0, 0.3);
-  Particles base;
-  base.resize(400);
-  for (std::size_t i = 0; i < base.size(); ++i) {
-    base.pos[i] = Vec3(G(rng), G(rng), G(rng));
-    base.mass[i] = 1.0 / 400;
-    base.u[i] = 1.0;
-    base.h[i] = 0.5;  // far from the answer
-    base.id[i] = 1000 + 3 * i;
-  }
+  Particles base = gaussian_blob(400, 9, 1.0 / 400, 1.0, 0.5);  // h far from the answer
+  for (std::size_t i = 0; i < base.size(); ++i) base.id[i] = 1000 + 3 * i;
   // One density solve of a copy of base with the given tolerance and iteration limit.
   auto solve = [&](Particles& p, const HydroSettings& hs) {
     Hydro hydro(K, e, hs);

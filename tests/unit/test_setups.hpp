@@ -25,16 +25,16 @@ class Draws {
   std::normal_distribution<double> G_{0.0, 1.0};
 };
 
-// n particles with ids 1..n; place(p, i, draws) sets the rest of particle i, in index order,
-// from draws uniform on [lo, hi) and standard normal.
+// n particles with ids 1..n; place(p, i, draws) then sets particle i (the rest, or another
+// id), in index order, from draws uniform on [lo, hi) and standard normal.
 template <class Place>
 emden::Particles seeded_particles(int n, unsigned seed, double lo, double hi, Place place) {
   Draws d(seed, lo, hi);
   emden::Particles p;
   p.resize(n);
   for (int i = 0; i < n; ++i) {
-    place(p, i, d);
     p.id[i] = i + 1;
+    place(p, i, d);
   }
   return p;
 }
