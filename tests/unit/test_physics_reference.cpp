@@ -19,14 +19,6 @@ using namespace emden;
 
 namespace {
 
-Box periodic_unit_box() {
-  Box b;
-  b.periodic = true;
-  b.lo = Vec3(0, 0, 0);
-  b.hi = Vec3(1, 1, 1);
-  return b;
-}
-
 // Random state on top of given positions: velocities, u, alpha, unequal masses.
 void randomise_state(Particles& p, unsigned seed, double mass_total) {
   std::mt19937_64 rng(seed);
@@ -266,7 +258,7 @@ TEST_P(ReferenceLoops, TreeCodeMatchesBruteForce) {
   hs.G = 1.0;
   Hydro hydro(K, eos, hs);
   Particles p = make_set(c.set, 17 + c.set);
-  const Box box = c.set == 1 ? Box{} : periodic_unit_box();
+  const Box box = c.set == 1 ? Box{} : emden_test::unit_box();
   Octree tree;
   tree.build(p, box, K.support());
   const DensityStats st = hydro.density(p, tree, 0.0);

@@ -8,8 +8,18 @@
 
 #include "util/params.hpp"
 #include "sph/particles.hpp"
+#include "util/box.hpp"
 
 namespace emden_test {
+
+// The unit cube [0, 1)^3, periodic or open (its bounds then unused).
+inline emden::Box unit_box(bool periodic = true) {
+  emden::Box b;
+  b.periodic = periodic;
+  b.lo = emden::Vec3(0, 0, 0);
+  b.hi = emden::Vec3(1, 1, 1);
+  return b;
+}
 
 // One seeded generator with a uniform draw on [lo, hi) and a standard normal draw, in the
 // order they are called (the sets below are reproducible bit for bit).

@@ -27,10 +27,7 @@ Particles random_particles(int n, unsigned seed, bool clustered, const Box& box)
 }
 
 void check_against_brute_force(bool periodic, bool clustered) {
-  Box box;
-  box.periodic = periodic;
-  box.lo = Vec3(0, 0, 0);
-  box.hi = Vec3(1, 1, 1);
+  const Box box = emden_test::unit_box(periodic);
   Particles p = random_particles(3000, 7 + periodic + 2 * clustered, clustered, box);
   Octree tree(8);
   const double zeta = 2.0;
@@ -121,10 +118,7 @@ TEST(Tree, BatchedCandidateWalkGivesEveryGroupTheListOfItsOwnWalk) {
   int compared = 0;
   for (bool periodic : {false, true}) {
     for (bool clustered : {false, true}) {
-      Box box;
-      box.periodic = periodic;
-      box.lo = Vec3(0, 0, 0);
-      box.hi = Vec3(1, 1, 1);
+      const Box box = emden_test::unit_box(periodic);
       Particles p = random_particles(4000, 21 + periodic + 2 * clustered, clustered, box);
       Octree tree(8, 32);
       tree.build(p, box, 2.0);
