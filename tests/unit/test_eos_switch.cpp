@@ -3,10 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <random>
 #include <string>
 
 #include "sph/hydro.hpp"
+#include "test_setups.hpp"
 
 using namespace emden;
 
@@ -31,6 +31,16 @@ double dudrho_fd(const EquationOfState& e, double rho) {
 double dPdrho_fd(const EquationOfState& e, double rho) {
   const double d = 1e-5 * rho;
   return (e.pressure(rho + d, 0.0) - e.pressure(rho - d, 0.0)) / (2 * d);
+}
+
+// n particles in a Gaussian blob (sigma 0.3) about the origin, ids 1..n.
+Particles gaussian_blob(int n, unsigned seed, double mass, double u, double h) {
+  return emden_test::seeded_particles(n, seed, 0, 1, [&](Particles& p, int i, emden_test::Draws& d) {
+    p.pos[i] = Vec3(0.3 * d.g(), 0.3 * d.g(), 0.3 * d.g());
+    p.mass[i] = mass;
+    p.u[i] = u;
+    p.h[i] = h;
+  });
 }
 
 }  // namespace
@@ -102,17 +112,7 @@ TEST(Eos, DensitySetsUFromRhoForNonEvolvingEos) {
     HydroSettings hs;
     hs.hfact = 1.2;
     Hydro hydro(K, e, hs);
-    std::mt19937_64 rng(3);
-    std::normal_distribution<double> G(0, 0.3);
-    Particles p;
-    p.resize(500);
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      p.pos[i] = Vec3(G(rng), G(rng), G(rng));
-      p.mass[i] = 0.01;
-      p.u[i] = 77.0;  // stale value that must be replaced
-      p.h[i] = 0.1;
-      p.id[i] = i + 1;
-    }
+    Particles p = gaussian_blob(500, 3, 0.01, 77.0, 0.1);  // u: a stale value that must be replaced
     Box open;
     Octree tree;
     tree.build(p, open, K.support());
@@ -158,15 +158,23 @@ HydroSettings switch_settings(ViscositySwitch sw) {
   s.decay = 0.2;
   return s;
 }
+// One switch's Hydro on the four particles above (the Hydro holds K and e by reference).
+struct SwitchRig {
+  explicit SwitchRig(ViscositySwitch sw) : hydro(K, e, switch_settings(sw)) {}
+  // The particles after one update by dt.
+  Particles updated(double dt) {
+    Particles p = switch_particles();
+    hydro.update_viscosity_switch(p, dt);
+    return p;
+  }
+  Kernel K;
+  EquationOfState e;
+  Hydro hydro;
+};
 }  // namespace
 
 TEST(ViscositySwitch, NoneHoldsAlphaFixed) {
-  Kernel K;
-  EquationOfState e;
-  const HydroSettings s = switch_settings(ViscositySwitch::None);
-  Hydro hydro(K, e, s);
-  Particles p = switch_particles();
-  hydro.update_viscosity_switch(p, 0.01);
+  Particles p = SwitchRig(ViscositySwitch::None).updated(0.01);
   for (std::size_t i = 0; i < 4; ++i) {
     EXPECT_EQ(p.alpha[i], 0.8);
     EXPECT_EQ(p.dalpha_dt[i], 0.0);
@@ -177,12 +185,7 @@ TEST(ViscositySwitch, NoneHoldsAlphaFixed) {
 //   d alpha/dt = -(alpha - alpha_min) / tau + max(-div v, 0) (alpha_max - alpha),
 //   tau = h / (l c)   (l = viscosity.decay).
 TEST(ViscositySwitch, MorrisMonaghanRate) {
-  Kernel K;
-  EquationOfState e;
-  const HydroSettings s = switch_settings(ViscositySwitch::MorrisMonaghan);
-  Hydro hydro(K, e, s);
-  Particles p = switch_particles();
-  hydro.update_viscosity_switch(p, 0.01);
+  Particles p = SwitchRig(ViscositySwitch::MorrisMonaghan).updated(0.01);
   const double decay0 = -(0.4 - 0.05) * 0.2 * 0.7 / 0.05;           // -0.98 * ... by hand
   EXPECT_NEAR(p.dalpha_dt[0], decay0 + 2.0 * (1.5 - 0.4), 1e-12);   // compression: rises
   EXPECT_NEAR(p.dalpha_dt[1], -(0.4 - 0.05) * 0.2 * 0.8 / 0.10, 1e-12);  // expansion: decays only
@@ -197,13 +200,9 @@ TEST(ViscositySwitch, MorrisMonaghanRate) {
 // (at least alpha_min); alpha jumps up to alpha_loc, else decays towards it as
 // alpha_loc + (alpha - alpha_loc) exp(-dt / tau), tau = h / (l c).
 TEST(ViscositySwitch, CullenDehnenRiseAndDecay) {
-  Kernel K;
-  EquationOfState e;
-  const HydroSettings s = switch_settings(ViscositySwitch::CullenDehnen);
-  Hydro hydro(K, e, s);
-  Particles p = switch_particles();
+  SwitchRig rig(ViscositySwitch::CullenDehnen);
   const double dt = 0.01;
-  hydro.update_viscosity_switch(p, dt);
+  Particles p = rig.updated(dt);
   // particle 0: xi = 1, A = 300, h^2 A = 0.75, alpha_loc = 1.5 * 0.75 / (0.49 + 0.75) > 0.4
   const double loc0 = 1.5 * 0.75 / (0.49 + 0.75);
   EXPECT_NEAR(p.alpha[0], loc0, 1e-14);
@@ -221,7 +220,7 @@ TEST(ViscositySwitch, CullenDehnenRiseAndDecay) {
   Particles q = switch_particles();
   q.ddivv_dt.assign(4, 0.0);
   const int steps = 50;
-  for (int k = 0; k < steps; ++k) hydro.update_viscosity_switch(q, dt);
+  for (int k = 0; k < steps; ++k) rig.hydro.update_viscosity_switch(q, dt);
   for (std::size_t i = 0; i < 4; ++i) {
     const double tau = q.h[i] / (0.2 * q.cs[i]);
     EXPECT_NEAR((q.alpha[i] - 0.05) / 0.35, std::exp(-steps * dt / tau), 1e-12) << i;
@@ -233,26 +232,21 @@ TEST(Hydro, UnconvergedParticlesAreReported) {
   Kernel K("cubic");
   EquationOfState e;
   e.gamma = 5.0 / 3.0;
-  std::mt19937_64 rng(9);
-  std::normal_distribution<double> G(0, 0.3);
-  Particles base;
-  base.resize(400);
-  for (std::size_t i = 0; i < base.size(); ++i) {
-    base.pos[i] = Vec3(G(rng), G(rng), G(rng));
-    base.mass[i] = 1.0 / 400;
-    base.u[i] = 1.0;
-    base.h[i] = 0.5;  // far from the answer
-    base.id[i] = 1000 + 3 * i;
-  }
-  Box open;
+  Particles base = gaussian_blob(400, 9, 1.0 / 400, 1.0, 0.5);  // h far from the answer
+  for (std::size_t i = 0; i < base.size(); ++i) base.id[i] = 1000 + 3 * i;
+  // One density solve of a copy of base with the given tolerance and iteration limit.
+  auto solve = [&](Particles& p, const HydroSettings& hs) {
+    Hydro hydro(K, e, hs);
+    p = base;
+    Octree tree;
+    tree.build(p, Box(), K.support());
+    return hydro.density(p, tree, 0.0);
+  };
   {  // converges with the defaults
     HydroSettings hs;
     hs.h_tolerance = 1e-6;
-    Hydro hydro(K, e, hs);
-    Particles p = base;
-    Octree tree;
-    tree.build(p, open, K.support());
-    const DensityStats st = hydro.density(p, tree, 0.0);
+    Particles p;
+    const DensityStats st = solve(p, hs);
     EXPECT_EQ(st.unconverged, 0);
     EXPECT_TRUE(st.unconverged_ids.empty());
     EXPECT_LE(st.max_iterations, hs.h_max_iterations);
@@ -261,11 +255,8 @@ TEST(Hydro, UnconvergedParticlesAreReported) {
     HydroSettings hs;
     hs.h_tolerance = 1e-6;
     hs.h_max_iterations = 1;
-    Hydro hydro(K, e, hs);
-    Particles p = base;
-    Octree tree;
-    tree.build(p, open, K.support());
-    const DensityStats st = hydro.density(p, tree, 0.0);
+    Particles p;
+    const DensityStats st = solve(p, hs);
     EXPECT_GT(st.unconverged, 350);
     EXPECT_EQ(st.max_iterations, 1);
     ASSERT_EQ(st.unconverged_ids.size(), 5u);
@@ -281,11 +272,8 @@ TEST(Hydro, UnconvergedParticlesAreReported) {
     HydroSettings hs;
     hs.h_tolerance = 0.0;
     hs.h_max_iterations = 12;
-    Hydro hydro(K, e, hs);
-    Particles p = base;
-    Octree tree;
-    tree.build(p, open, K.support());
-    const DensityStats st = hydro.density(p, tree, 0.0);
+    Particles p;
+    const DensityStats st = solve(p, hs);
     EXPECT_EQ(st.unconverged, static_cast<std::int64_t>(p.size()));
     EXPECT_EQ(st.iterations, 12 * static_cast<std::int64_t>(p.size()));
     ASSERT_EQ(st.unconverged_ids.size(), 5u);

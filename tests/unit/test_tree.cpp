@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <random>
 
+#include "test_setups.hpp"
 #include "tree/octree.hpp"
 #include "util/simd_level.hpp"
 
@@ -12,31 +13,21 @@ using namespace emden;
 namespace {
 
 Particles random_particles(int n, unsigned seed, bool clustered, const Box& box) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> U(0.0, 1.0);
-  std::normal_distribution<double> G(0.0, 1.0);
-  Particles p;
-  p.resize(n);
-  for (int i = 0; i < n; ++i) {
+  return emden_test::seeded_particles(n, seed, 0, 1, [&](Particles& p, int i, emden_test::Draws& d) {
     Vec3 x;
     if (clustered && i % 2 == 0) {  // half the points in a tight Gaussian clump
-      x = Vec3(0.3 + 0.03 * G(rng), 0.6 + 0.03 * G(rng), 0.5 + 0.03 * G(rng));
+      x = Vec3(0.3 + 0.03 * d.g(), 0.6 + 0.03 * d.g(), 0.5 + 0.03 * d.g());
     } else {
-      x = Vec3(U(rng), U(rng), U(rng));
+      x = Vec3(d.u(), d.u(), d.u());
     }
     p.pos[i] = box.periodic ? box.wrap(x) : x;
-    p.id[i] = i + 1;
     p.mass[i] = 1.0 / n;
-    p.h[i] = 0.02 + 0.08 * U(rng);
-  }
-  return p;
+    p.h[i] = 0.02 + 0.08 * d.u();
+  });
 }
 
 void check_against_brute_force(bool periodic, bool clustered) {
-  Box box;
-  box.periodic = periodic;
-  box.lo = Vec3(0, 0, 0);
-  box.hi = Vec3(1, 1, 1);
+  const Box box = emden_test::unit_box(periodic);
   Particles p = random_particles(3000, 7 + periodic + 2 * clustered, clustered, box);
   Octree tree(8);
   const double zeta = 2.0;
@@ -127,10 +118,7 @@ TEST(Tree, BatchedCandidateWalkGivesEveryGroupTheListOfItsOwnWalk) {
   int compared = 0;
   for (bool periodic : {false, true}) {
     for (bool clustered : {false, true}) {
-      Box box;
-      box.periodic = periodic;
-      box.lo = Vec3(0, 0, 0);
-      box.hi = Vec3(1, 1, 1);
+      const Box box = emden_test::unit_box(periodic);
       Particles p = random_particles(4000, 21 + periodic + 2 * clustered, clustered, box);
       Octree tree(8, 32);
       tree.build(p, box, 2.0);
