@@ -324,6 +324,54 @@ TEST_F(DataSafety, AnotherRunsFolderIsRefusedUnlessOverwrite) {
   EXPECT_EQ(run("run " + p + " --set time.end=0.1 --set output.overwrite=true --set output.dir=" + path("a")).status, 0);
 }
 
+// A folder copied without its lock, or whose lock was deleted, is still its run's: a restart
+// from one of its restart files continues it and keeps every earlier snapshot and energy row;
+// a restart of another run into it is refused naming both runs, never advising --overwrite,
+// and leaves no lock file behind.
+TEST_F(DataSafety, ARestartRecognisesItsRunWithoutTheLock) {
+  const std::string p = evrard();
+  ASSERT_EQ(run("run " + p + " --set time.end=0.3 --set output.dir=" + path("a")).status, 0);
+  fs::remove(path("a/emden.lock"));
+  const std::string energy_before = slurp(path("a/energy.txt"));
+  const Result r = run("run " + p + " --set time.end=0.4 --set output.dir=" + path("a") + " --restart " +
+                       path("a/restart_0002.hdf5"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  for (const char* f : {"a/snapshot_0000.hdf5", "a/snapshot_0001.hdf5", "a/snapshot_0002.hdf5", "a/snapshot_0004.hdf5"})
+    EXPECT_TRUE(fs::exists(path(f))) << f;
+  const std::string energy_after = slurp(path("a/energy.txt"));
+  EXPECT_EQ(energy_after.compare(0, energy_before.size() / 2, energy_before, 0, energy_before.size() / 2), 0)
+      << "the earlier energy rows are kept";
+  // Another run's folder, its lock deleted: refused, untouched, no lock left.
+  ASSERT_EQ(run("run " + p + " --set time.end=0.1 --set output.dir=" + path("b")).status, 0);
+  fs::remove(path("b/emden.lock"));
+  const auto before = folder_contents(path("b"));
+  const Result other = run("run " + p + " --set time.end=0.4 --set output.dir=" + path("b") + " --restart " +
+                           path("a/restart_0002.hdf5"));
+  expect_refused(other, {"output.dir", "another run"});
+  EXPECT_EQ(other.err.find("--overwrite"), std::string::npos) << other.err;
+  EXPECT_EQ(folder_contents(path("b")), before);
+  EXPECT_FALSE(fs::exists(path("b/emden.lock")));
+}
+
+// The initial state is checked before anything is written: a value the range checks accept
+// but that makes the state non-finite, code units that overflow, or more outputs than any
+// disk holds are refused (exit 2) naming the key, and the output folder stays empty.
+TEST_F(DataSafety, AnInitialStateTheRunCannotSurviveIsRefusedBeforeWriting) {
+  const std::string p = evrard(500);
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"--set ic.mass=1e300", "ic.mass"},
+      {"--set units.mass_g=1e300", "units.mass_g"},
+      {"--set units.length_cm=1e-300", "units.length_cm"},
+      {"--set time.end=1e300", "output.snapshot_interval"},
+  };
+  int k = 0;
+  for (const auto& [set, key] : cases) {
+    const std::string out = path("init" + std::to_string(k++));
+    expect_refused(run("run " + p + " " + set + " --set output.dir=" + out), {key});
+    EXPECT_TRUE(!fs::exists(out) || fs::is_empty(out)) << set;
+  }
+}
+
 TEST_F(DataSafety, ASecondRunIsLockedOut) {
   const std::string p = evrard();
   fs::create_directories(path("busy"));
