@@ -78,6 +78,13 @@ RunFolder::RunFolder(const std::string& dir) : dir_(dir) {
   std::error_code ec;
   fs::create_directories(dir_, ec);
   if (ec || !fs::is_directory(dir_)) throw InputError("cannot create folder '" + dir_ + "'");
+  // The folder itself is locked too: deleting emden.lock does not free a running run's folder.
+  dir_fd_ = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir_fd_ >= 0 && flock(dir_fd_, LOCK_EX | LOCK_NB) != 0) {
+    ::close(dir_fd_);
+    dir_fd_ = -1;
+    throw InputError("folder '" + dir_ + "' is in use by another run (its emden.lock was removed while it runs)");
+  }
   const std::string lock = (fs::path(dir_) / kLockName).string();
   created_lock_ = !fs::exists(lock, ec);
   fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
@@ -86,6 +93,8 @@ RunFolder::RunFolder(const std::string& dir) : dir_(dir) {
     const std::string text = read_small_file(fd_);
     ::close(fd_);
     fd_ = -1;
+    if (dir_fd_ >= 0) ::close(dir_fd_);
+    dir_fd_ = -1;
     std::string pid = field(text, "pid");
     throw InputError("folder '" + dir_ + "' is in use by another run (process " + (pid.empty() ? "unknown" : pid) +
                      ", lock " + lock + ")");
@@ -94,6 +103,7 @@ RunFolder::RunFolder(const std::string& dir) : dir_(dir) {
 }
 
 RunFolder::~RunFolder() {
+  if (dir_fd_ >= 0) ::close(dir_fd_);
   if (fd_ < 0) return;
   if (created_lock_ && !claimed_) ::unlink((fs::path(dir_) / kLockName).c_str());  // (still holding it)
   ::close(fd_);  // releases the flock

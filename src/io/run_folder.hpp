@@ -1,6 +1,7 @@
 // The output folder of one run (SPEC.md, "Files a run writes"):
-//  - a lock: flock(2) on DIR/emden.lock, held for the life of the process, so that two
-//    runs can never write into one folder at once; the file records the holder's pid and
+//  - a lock: flock(2) on DIR/emden.lock and on DIR itself, held for the life of the
+//    process, so that two runs can never write into one folder at once (also when the
+//    lock file is deleted while a run holds it); the file records the holder's pid and
 //    the run's identity (a random 64-bit run id that restart files carry too);
 //  - ownership: a folder that holds another run's files (snapshots, restart files,
 //    energy.txt, summary.json, XDMF) is refused unless this is a restart of that run or
@@ -52,7 +53,7 @@ class RunFolder {
  private:
   std::string dir_;
   std::string previous_id_;
-  int fd_ = -1;
+  int fd_ = -1, dir_fd_ = -1;
   bool created_lock_ = false, claimed_ = false;
 };
 

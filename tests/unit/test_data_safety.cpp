@@ -387,6 +387,23 @@ TEST_F(DataSafety, ASecondRunIsLockedOut) {
   EXPECT_EQ(run("run " + p + " --set time.end=0.1 --set output.dir=" + path("busy")).status, 0);
 }
 
+// A running run whose emden.lock was deleted still holds its folder (the folder itself is
+// locked): --overwrite is refused instead of replacing the running run's files.
+TEST_F(DataSafety, ARunningRunsFolderStaysLockedWhenItsLockFileIsDeleted) {
+  const std::string p = evrard();
+  fs::create_directories(path("busy"));
+  const int fd = ::open(path("busy").c_str(), O_RDONLY | O_DIRECTORY);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(flock(fd, LOCK_EX | LOCK_NB), 0);
+  write("busy/energy.txt", "# a running run's rows\n");
+  expect_refused(run("run " + p + " --set time.end=0.1 --set output.dir=" + path("busy") + " --overwrite"),
+                 {"output.dir", "in use by another run"});
+  EXPECT_EQ(slurp(path("busy/energy.txt")), "# a running run's rows\n");
+  EXPECT_FALSE(fs::exists(path("busy/emden.lock")));
+  ::close(fd);
+  EXPECT_EQ(run("run " + p + " --set time.end=0.1 --set output.dir=" + path("busy") + " --overwrite").status, 0);
+}
+
 // ------------------------------------------------------------------ write failures
 
 TEST_F(DataSafety, FullDiskFailsTheRunAndKeepsEarlierFiles) {
