@@ -9,11 +9,13 @@
 // The kernel's piecewise polynomials are evaluated for several pairs at once: every segment
 // on every lane, each lane keeping its own segment's value, so there is no branch on q.  A
 // lane performs exactly the IEEE operations of a scalar Horner evaluation of its segment
-// (no reassociation; no FMA: the includer compiles every copy with -ffp-contract=off), and
-// the per-pair terms are summed afterwards one by one in list order, so the results are
-// bitwise identical for every vector width and instruction set.
+// (no reassociation; no FMA: the includer compiles every copy with -ffp-contract=off), the
+// pair terms are sph/hydro_iact.hpp's (the same operations for a lane as for one double),
+// and they are summed afterwards one by one in list order, so the results are bitwise
+// identical for every vector width and instruction set.
 
 #include "util/simd_vec.inc"
+#include "sph/hydro_iact.hpp"
 
 #if EMDEN_SIMD_MAX >= 8
 using VW = vd8;  // the widest vector: neighbour lists are padded to 8
@@ -45,13 +47,6 @@ inline VMask<V> segment_of(const hydro_detail::KernelPolys& K, V q) {
   return sel;
 }
 
-// |x| (clears the sign bit, as std::abs).
-template <class V>
-inline V vabs(V x) {
-  using VI = VMask<V>;
-  return (V)((VI)x & (VI{} + 0x7fffffffffffffffLL));
-}
-
 // w'(q) of kernel shape S; zero for q >= zeta.
 template <class V, class S>
 inline V kernel_dw(const hydro_detail::KernelPolys& K, V q) {
@@ -71,8 +66,8 @@ inline V kernel_dw(const hydro_detail::KernelPolys& K, V q) {
 
 // w(q), w'(q) and, with kGrav, dphi_dh(q) = pot(q) - q force(q) of kernel shape S on the
 // lanes of `inside` (zero elsewhere and for q >= zeta), as Kernel::w_dw and
-// Kernel::dphi_dh compute them.  Returns the lane bits of `inside` as given (the neighbour
-// count counts r^2 < (zeta h)^2 even where rounding puts q at zeta, as the scalar code did).
+// Kernel::dphi_dh compute them.  Returns the lane bits of `inside` as given: the neighbour
+// count counts r^2 < (zeta h)^2 even where rounding puts q at zeta (the pair adds zeros).
 template <class V, class S, bool kGrav>
 inline unsigned w_dw_g(const hydro_detail::KernelPolys& K, V q, VMask<V> inside, V& w, V& dw, V& g) {
   using VI = VMask<V>;
@@ -93,22 +88,18 @@ inline unsigned w_dw_g(const hydro_detail::KernelPolys& K, V q, VMask<V> inside,
 }
 
 // The density sums of one particle (velocity vi) at trial h over its neighbour list
-// (sph/hydro.cpp, Hydro::density), over the neighbours with r^2 < (zeta h)^2:
-//   rho = sum m_j w(q) / h^3,  drho/dh = -sum m_j (3 w + q w') / h^4,
-//   m_j grad_i W_ij = F (x_i - x_j), F = m_j w'(q) / (h^4 r),
-//   div v = sum (v_i - v_j).(x_i - x_j) F,  curl v = sum F (v_i - v_j) x (x_i - x_j),
-//   and with kGrav the gravity grad-h sum, sum_{j != i} m_j dphi_dh(q).
-// The other pairs give exact zeros; the particle itself (d = 0, gm = 0) adds only to rho,
-// drho/dh and the count.  Each term is the scalar code's, operation for operation, except
-// for distinct particles at the same position: F = 0 there, where the scalar code's
-// 0/0 made div v and curl v NaN.
+// (sph/hydro.cpp, Hydro::density), over the neighbours with r^2 < (zeta h)^2: rho,
+// drho/dh, div v, curl v and, with kGrav, the gravity grad-h sum sum_{j != i} m_j dphi_dh(q)
+// (the pair terms of sph/hydro_iact.hpp).  The other pairs give exact zeros; the particle
+// itself (r = 0, gm = 0) adds only to rho, drho/dh and the count, and so does a distinct
+// particle at the same position (no direction: F = 0).
 template <class V, class S, bool kGrav>
 DensitySums density_sums(const hydro_detail::KernelPolys& K, NearList& nl, const Vec3& vi, double h) {
+  namespace I = sph_iact;
   constexpr int W = vlanes<V>();
   const double hinv = 1.0 / h, hi3 = hinv * hinv * hinv, hi4 = hi3 * hinv;
   const double zeta = K.zeta;
-  const V vhinv = vset<V>(hinv), vhi3 = vset<V>(hi3), vhi4 = vset<V>(hi4), three = vset<V>(3.0),
-          zero = vset<V>(0.0), r2max = vset<V>(zeta * zeta * h * h);
+  const V vhinv = vset<V>(hinv), vhi3 = vset<V>(hi3), vhi4 = vset<V>(hi4), r2max = vset<V>(zeta * zeta * h * h);
   const V vix = vset<V>(vi.x), viy = vset<V>(vi.y), viz = vset<V>(vi.z);
   int count = 0;
   for (int k = 0; k < nl.n; k += W) {
@@ -118,16 +109,17 @@ DensitySums density_sums(const hydro_detail::KernelPolys& K, NearList& nl, const
     V w, dw, g;
     count += __builtin_popcount(w_dw_g<V, S, kGrav>(K, q, r2 < r2max, w, dw, g));
     const V m = vload<V>(&nl.m[k]);
-    vstore(&nl.t_rho[k], m * w * vhi3);
-    vstore(&nl.t_drho[k], m * (three * w + q * dw) * vhi4);
-    const V F = r > zero ? m * dw * vhi4 / r : zero;
+    vstore(&nl.t_rho[k], I::rho_term(m, w, vhi3));
+    vstore(&nl.t_drho[k], I::drho_dh_term(m, w, dw, q, vhi4));
+    const V mF = I::density_grad_factor(m, dw, vhi4, r);
     const V dx = vload<V>(&nl.dx[k]), dy = vload<V>(&nl.dy[k]), dz = vload<V>(&nl.dz[k]);
     const V ux = vix - vload<V>(&nl.vx[k]), uy = viy - vload<V>(&nl.vy[k]), uz = viz - vload<V>(&nl.vz[k]);
-    vstore(&nl.t_divv[k], (ux * dx + uy * dy + uz * dz) * F);
-    vstore(&nl.t_cx[k], F * (uy * dz - uz * dy));
-    vstore(&nl.t_cy[k], F * (uz * dx - ux * dz));
-    vstore(&nl.t_cz[k], F * (ux * dy - uy * dx));
-    if (kGrav) vstore(&nl.t_g[k], vload<V>(&nl.gm[k]) * g);
+    vstore(&nl.t_divv[k], I::divv_term(mF, dx, dy, dz, ux, uy, uz));
+    const I::Vec3V<V> c = I::curlv_term(mF, dx, dy, dz, ux, uy, uz);
+    vstore(&nl.t_cx[k], c.x);
+    vstore(&nl.t_cy[k], c.y);
+    vstore(&nl.t_cz[k], c.z);
+    if (kGrav) vstore(&nl.t_g[k], I::grav_dphidh_term(vload<V>(&nl.gm[k]), g));
   }
   DensitySums s;
   for (int k = 0; k < nl.n; ++k) {
@@ -233,20 +225,16 @@ NearSelectFn select_fn(bool forces, bool periodic) {
 }
 
 // The pair terms of particle i's force sums (sph/hydro.cpp, Hydro::forces; equations in
-// sph/hydro.hpp), for each neighbour j of the list, d = x_i - x_j, r = |d|:
-//   grad_i W_ij(h_i) = F_i d, F_i = w'(r/h_i) / (h_i^4 r) for r < zeta h_i (else 0), F_j
-//   with h_j;
-//   w = v_ij.d / r; for w < 0, q_i = -1/2 rho_i (alpha_i c_i - beta w) w, q_j likewise;
-//   acceleration  m_j [(P_i/(Omega rho^2)_i + q_i/(Omega rho^2)_i) F_i + (same)_j F_j] d,
-//   grad-h gravity m_j/2 (zeta_i/Omega_i F_i + zeta_j/Omega_j F_j) d (both subtracted),
-//   du/dt: pdV m_j P_i/(Omega rho^2)_i v_ij.d F_i, viscous m_j q_i/(Omega rho^2)_i v_ij.d F_i,
-//   conductive m_j alpha_u v_sig^u (u_i - u_j) 1/2 (F_i + F_j) r / rhobar;
-//   signal speed c_i + c_j - beta min(w, 0).
-// Each term is the scalar code's, operation for operation.
+// sph/hydro.hpp, each term in sph/hydro_iact.hpp), for each neighbour j of the list,
+// d = x_i - x_j, r = |d|: grad_i W_ij(h_i) = F_i d, F_i = w'(r/h_i) / (h_i^4 r) for
+// r < zeta h_i (else 0), F_j with h_j; the acceleration and grad-h gravity coefficients
+// (t_a = c d, t_g = c_g d, both subtracted), the pdV, viscous and conductive du/dt and the
+// signal speed.
 template <class V, class S>
 void force_terms(const hydro_detail::KernelPolys& K, const ForceTarget& a, PairList& pl) {
+  namespace I = sph_iact;
   constexpr int W = vlanes<V>();
-  const V one = vset<V>(1.0), zero = vset<V>(0.0), half = vset<V>(0.5), mhalf = vset<V>(-0.5);
+  const V one = vset<V>(1.0), zero = vset<V>(0.0);
   const V hinv_i = vset<V>(a.hinv), h4inv_i = vset<V>(a.h4inv), pterm_i = vset<V>(a.pterm),
           qfac_i = vset<V>(a.qfac), alpha_i = vset<V>(a.alpha), zom_i = vset<V>(a.zom), rho_i = vset<V>(a.rho),
           cs_i = vset<V>(a.cs), u_i = vset<V>(a.u), P_i = vset<V>(a.P), vx_i = vset<V>(a.vel.x),
@@ -256,26 +244,24 @@ void force_terms(const hydro_detail::KernelPolys& K, const ForceTarget& a, PairL
     const V r2 = vload<V>(&pl.r2[k]);
     const V r = vsqrt(r2);
     const V rinv = one / r;
-    const V Fi = r2 < s2_i ? kernel_dw<V, S>(K, r * hinv_i) * h4inv_i * rinv : zero;
-    const V Fj = r2 < vload<V>(&pl.s2[k]) ? kernel_dw<V, S>(K, r * vload<V>(&pl.hinv[k])) * vload<V>(&pl.h4inv[k]) * rinv
-                                          : zero;
+    const V Fi = r2 < s2_i ? I::grad_factor(kernel_dw<V, S>(K, r * hinv_i), h4inv_i, rinv) : zero;
+    const V Fj = r2 < vload<V>(&pl.s2[k])
+                     ? I::grad_factor(kernel_dw<V, S>(K, r * vload<V>(&pl.hinv[k])), vload<V>(&pl.h4inv[k]), rinv)
+                     : zero;
     const V dx = vload<V>(&pl.dx[k]), dy = vload<V>(&pl.dy[k]), dz = vload<V>(&pl.dz[k]);
     const V ux = vx_i - vload<V>(&pl.vx[k]), uy = vy_i - vload<V>(&pl.vy[k]), uz = vz_i - vload<V>(&pl.vz[k]);
-    const V vd = ux * dx + uy * dy + uz * dz;
+    const V vd = ux * dx + uy * dy + uz * dz;  // v_ij . x_ij
     const V w = vd * rinv;
-    const auto approaching = w < zero;
     const V rho_j = vload<V>(&pl.rho[k]), cs_j = vload<V>(&pl.cs[k]);
-    const V qi = approaching ? mhalf * rho_i * (alpha_i * cs_i - beta * w) * w : zero;
-    const V qj = approaching ? mhalf * rho_j * (vload<V>(&pl.alpha[k]) * cs_j - beta * w) * w : zero;
-    const V Ai = pterm_i + qi * qfac_i;
-    const V Aj = vload<V>(&pl.pterm[k]) + qj * vload<V>(&pl.qfac[k]);
+    const V qi = I::visc_q(rho_i, alpha_i, cs_i, beta, w);
+    const V qj = I::visc_q(rho_j, vload<V>(&pl.alpha[k]), cs_j, beta, w);
     const V m = vload<V>(&pl.m[k]);
-    const V c = m * (Ai * Fi + Aj * Fj);
+    const V c = I::accel_coeff(m, pterm_i, qi, qfac_i, Fi, vload<V>(&pl.pterm[k]), qj, vload<V>(&pl.qfac[k]), Fj);
     vstore(&pl.t_ax[k], c * dx);
     vstore(&pl.t_ay[k], c * dy);
     vstore(&pl.t_az[k], c * dz);
     if (a.grad_h) {
-      const V cg = m * half * (zom_i * Fi + vload<V>(&pl.zom[k]) * Fj);
+      const V cg = I::grad_h_grav_coeff(m, zom_i, Fi, vload<V>(&pl.zom[k]), Fj);
       vstore(&pl.t_gx[k], cg * dx);
       vstore(&pl.t_gy[k], cg * dy);
       vstore(&pl.t_gz[k], cg * dz);
@@ -284,18 +270,16 @@ void force_terms(const hydro_detail::KernelPolys& K, const ForceTarget& a, PairL
       vstore(&pl.t_gy[k], zero);
       vstore(&pl.t_gz[k], zero);
     }
-    const V vdotgrad = vd * Fi;  // v_ij . grad_i W_ij(h_i)
-    vstore(&pl.t_pdv[k], m * pterm_i * vdotgrad);
-    vstore(&pl.t_visc[k], m * qi * qfac_i * vdotgrad);
+    vstore(&pl.t_pdv[k], I::pdv_term(m, pterm_i, vd, Fi));
+    vstore(&pl.t_visc[k], I::visc_heat_term(m, qi, qfac_i, vd, Fi));
     if (a.conduct) {
-      const V rhobar = half * (rho_i + rho_j);
-      const V vsig_u = a.pressure_signal ? vsqrt(vabs(P_i - vload<V>(&pl.P[k])) / rhobar) : vabs(w);
-      const V Fbar = half * (Fi + Fj) * r;
-      vstore(&pl.t_cond[k], m * alpha_u * vsig_u * (u_i - vload<V>(&pl.u[k])) * Fbar / rhobar);
+      const V rhobar = I::rho_bar(rho_i, rho_j);
+      const V vsig_u = a.pressure_signal ? vsqrt(I::pressure_signal2(P_i, vload<V>(&pl.P[k]), rhobar)) : I::abs_v(w);
+      vstore(&pl.t_cond[k], I::conduction_term(m, alpha_u, vsig_u, u_i, vload<V>(&pl.u[k]), Fi, Fj, r, rhobar));
     } else {
       vstore(&pl.t_cond[k], zero);
     }
-    vstore(&pl.t_vsig[k], cs_i + cs_j - beta * (zero < w ? zero : w));  // std::min(w, 0)
+    vstore(&pl.t_vsig[k], I::signal_speed(cs_i, cs_j, beta, w));
   }
 }
 
