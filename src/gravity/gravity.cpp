@@ -46,8 +46,8 @@
 // again per subblock of 8 targets (fixed, whatever the vector width): leaves Newtonian for
 // the whole subblock go to the plain Newtonian loop, the others to the softened loop, which
 // sums the far pairs in its lanes and queues the pairs inside a softening radius; the queue
-// is evaluated with SIMD over pairs (vector copies of Kernel::force_pot, the same IEEE
-// operations as the scalar softened_pair) and accumulated in queue order.
+// is evaluated with SIMD over pairs (gravity_iact.hpp's soft_pair, one definition for the
+// lanes and for direct summation's doubles) and accumulated in queue order.
 //
 // Reproducibility: each particle's sum is accumulated by one thread, lane by lane, in the
 // fixed order of its group's lists (Newtonian particles; per subblock, its Newtonian leaves,
@@ -79,40 +79,20 @@ constexpr int kMass = 3, kQuad = 4, kOct3 = 10;
 constexpr int kStrideQuad = 10, kStrideOct = 20;
 constexpr int kMinMultipole = 3;   // accepted nodes this small are summed particle by particle
 
-// Softened pair: a_i += m_j * f * (x_j - x_i), phi_i -= m_j * ph (G not included).
-// Symmetric in (h_i, h_j) and in the sign of the separation, so f_ij == f_ji bitwise.
-inline void softened_pair(const Kernel& K, double zeta, double r2, double hi, double hj, double& f,
-                          double& ph) {
-  if (r2 == 0.0) {  // coincident distinct particles: no force, finite softened potential
+// The softened pair of gravity_iact.hpp for V = double (the vector copies: gravity_simd.inc).
+#include "gravity/gravity_iact.hpp"
+
+// Softened pair: a_i += m_j * f * (x_j - x_i), phi_i -= m_j * ph (G not included), for
+// softening lengths hi, hj (hinvi = 1/hi, hinvj = 1/hj); gravity_iact::soft_pair for r2 > 0.
+// Coincident distinct particles (r2 = 0): no force, the finite softened potential.
+inline void softened_pair(const Kernel& K, const gravity_detail::SoftKernel& sk, double r2, double hi,
+                          double hinvi, double hj, double hinvj, double& f, double& ph) {
+  if (r2 == 0.0) {
     ph = 0.5 * (K.pot(0.0) / hi + K.pot(0.0) / hj);
     f = 0.0;
     return;
   }
-  const double r = std::sqrt(r2);
-  const double rinv = 1.0 / r;
-  auto one = [&](double h, double& fo, double& po) {
-    if (r >= zeta * h) {
-      fo = rinv * rinv * rinv;
-      po = rinv;
-    } else {
-      const double hinv = 1.0 / h;
-      const double q = r * hinv;
-      K.force_pot(q, fo, po);
-      fo *= hinv * hinv * rinv;
-      po *= hinv;
-    }
-  };
-  double fi, pi;
-  one(hi, fi, pi);
-  if (hj == hi) {
-    f = fi;
-    ph = pi;
-    return;
-  }
-  double fj, pj;
-  one(hj, fj, pj);
-  f = 0.5 * (fi + fj);
-  ph = 0.5 * (pi + pj);
+  gravity_iact::soft_pair(sk, r2, hi, hinvi, hj, hinvj, f, ph);
 }
 
 // Appends [begin, end) to a list of particle ranges (merged with the last one if contiguous).
@@ -301,7 +281,8 @@ struct SoftLeaves {
 };
 
 // Accumulates the queued pairs (S.f, S.ph evaluated) into the targets' softened sums, in
-// queue order, and empties the queue.  Coincident pairs (r2 = 0) take the scalar path.
+// queue order, and empties the queue.  Coincident pairs (r2 = 0) take softened_pair's
+// branch for them (no force, the softened potential at q = 0).
 // Called from every SIMD copy, never inlined into them, so this scalar arithmetic is the
 // same code whichever copy runs.
 __attribute__((noinline)) void soft_pairs_accumulate(const SoftContext& c, Targets& T) {
@@ -309,7 +290,7 @@ __attribute__((noinline)) void soft_pairs_accumulate(const SoftContext& c, Targe
   for (int k = 0; k < S.n; ++k) {
     const int t = S.t[k], j = S.j[k];
     double f = S.f[k], ph = S.ph[k];
-    if (S.r2[k] == 0.0) softened_pair(*c.kernel, c.zeta, 0.0, S.hi[k], S.hj[k], f, ph);
+    if (S.r2[k] == 0.0) softened_pair(*c.kernel, *c.sk, 0.0, S.hi[k], S.hinvi[k], S.hj[k], S.hinvj[k], f, ph);
     const double mf = c.mass[j] * f;
     T.sax[t] += mf * S.dx[k];
     T.say[t] += mf * S.dy[k];
@@ -945,8 +926,9 @@ void Gravity::compute_direct(Particles& p, const unsigned char* active, WorkRang
   p.acc_grav.resize(n);
   p.potential.resize(n);
   const Kernel& K = kernel_;
-  const double zeta = zeta_;
   const double G = s_.G;
+  std::vector<double> hinv(n);  // 1 / eps, as set_softening's
+  for (long i = 0; i < n; ++i) hinv[i] = 1.0 / eps_of(p, i);
 #pragma omp parallel for schedule(dynamic, 16) if (n >= 512)
   for (long i = 0; i < n; ++i) {
     if ((active && !active[i]) || !range.has(static_cast<std::size_t>(i))) continue;
@@ -959,7 +941,7 @@ void Gravity::compute_direct(Particles& p, const unsigned char* active, WorkRang
       const double dx = p.pos[j].x - xi.x, dy = p.pos[j].y - xi.y, dz = p.pos[j].z - xi.z;
       const double r2 = dx * dx + dy * dy + dz * dz;
       double f, ph;
-      softened_pair(K, zeta, r2, hi, eps_of(p, j), f, ph);
+      softened_pair(K, soft_kernel_, r2, hi, hinv[i], eps_of(p, j), hinv[j], f, ph);
       const double mf = p.mass[j] * f;
       ax += mf * dx;
       ay += mf * dy;

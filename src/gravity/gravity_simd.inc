@@ -1,6 +1,7 @@
 // Gravity application loops, included by gravity.cpp once per instruction set, each time
 // inside its own namespace and (for AVX2 / AVX-512) a `#pragma GCC target` region.  No
-// headers are included here: everything the loops use is compiled for the region's target.
+// system headers are included here: everything the loops use (util/simd_vec.inc, the
+// softened pair of gravity/gravity_iact.hpp) is compiled for the region's target.
 //
 // Requires from the includer: structs Targets, SoftPairs, SoftContext, SoftKernel, WalkBatch,
 // SoftLeaves, Vec3,
@@ -14,6 +15,7 @@
 // vector width and instruction set.
 
 #include "util/simd_vec.inc"
+#include "gravity/gravity_iact.hpp"
 
 // Newtonian particle ranges [r[2k], r[2k+1]): a += m d / r^3, pot += m / r (d = x_j - x_t).
 template <class V>
@@ -43,59 +45,13 @@ inline void newton_block(const double* __restrict pos, const double* __restrict 
   vadd_store(T.pot + t, pot);
 }
 
-// Kernel::force_pot(r / h) scaled to a pair's separation as in softened_pair's one():
-// fo = F(q) / (h^2 r), po = Phi(q) / h, Newtonian for r >= zeta h; same operations, lane
-// by lane, as the scalar code (segments evaluated for every lane, then selected).
-template <class V>
-inline void soft_one(const SoftKernel& K, V r, V rinv, V h, V hinv, V& fo, V& po) {
-  using VI = decltype(r < r);
-  V* const tag = nullptr;
-  const V one = vset<V>(1.0), zero = vset<V>(0.0);
-  const V q = r * hinv;
-  const VI far = r >= vset<V>(K.zeta) * h;
-  const VI qfar = q >= vset<V>(K.zeta);
-  VI sel = VI{};
-  for (int k = 1; k < K.nseg; ++k) sel = q >= vset<V>(K.hi[k - 1]) ? VI{} + k : sel;
-  V f = zero, ph = zero;
-  for (int k = 0; k < K.nseg; ++k) {
-    const VI in = sel == k;
-    if (!mask_bits(in & ~far & ~qfar, tag)) continue;  // no lane needs this segment
-    V fk = zero, pk = zero;
-    for (int d = K.fdeg[k]; d >= 0; --d) fk = fk * q + vset<V>(K.fc[k][d]);
-    for (int d = K.pdeg[k]; d >= 0; --d) pk = pk * q + vset<V>(K.pc[k][d]);
-    if (K.mass_const[k] != 0.0) {
-      const V qi = one / q;
-      const V mc = vset<V>(K.mass_const[k]);
-      fk = mc * qi * qi + fk;
-      pk = mc * qi + pk;
-    }
-    f = in ? fk : f;
-    ph = in ? pk : ph;
-  }
-  if (mask_bits(qfar & ~far, tag)) {  // rounding put q at zeta although r < zeta h
-    f = qfar ? one / (q * q) : f;
-    ph = qfar ? one / q : ph;
-  }
-  f = f * (hinv * hinv * rinv);
-  ph = ph * hinv;
-  fo = far ? rinv * rinv * rinv : f;
-  po = far ? rinv : ph;
-}
-
-// Pair force factor and potential of queued pairs k .. k+W-1 (softened_pair's arithmetic;
+// Pair force factor and potential of queued pairs k .. k+W-1 (gravity_iact::soft_pair;
 // coincident pairs are redone by soft_pairs_accumulate).
 template <class V>
 inline void soft_eval_block(const SoftKernel& K, SoftPairs& S, int k) {
-  const V r2 = vload<V>(S.r2 + k), hi = vload<V>(S.hi + k), hj = vload<V>(S.hj + k);
-  const V r = vsqrt(r2);
-  const V rinv = vset<V>(1.0) / r;
-  V fi, pi, fj, pj;
-  soft_one(K, r, rinv, hi, vload<V>(S.hinvi + k), fi, pi);
-  soft_one(K, r, rinv, hj, vload<V>(S.hinvj + k), fj, pj);
-  const auto same = hj == hi;
-  const V half = vset<V>(0.5);
-  const V f = same ? fi : half * (fi + fj);
-  const V ph = same ? pi : half * (pi + pj);
+  V f, ph;
+  gravity_iact::soft_pair(K, vload<V>(S.r2 + k), vload<V>(S.hi + k), vload<V>(S.hinvi + k), vload<V>(S.hj + k),
+                          vload<V>(S.hinvj + k), f, ph);
   __builtin_memcpy(S.f + k, &f, sizeof f);
   __builtin_memcpy(S.ph + k, &ph, sizeof ph);
 }
