@@ -11,7 +11,7 @@
 // Target groups.  The tree is walked once per target group: a contiguous particle range
 // of at most kGroup = 64 particles -- a node, or consecutive small sibling nodes merged
 // (octree leaves alone hold ~3 particles) -- whose particles share the interaction lists.
-// B is the group's bounding box and s_B = zeta max eps_i its largest softening radius.
+// B is the group's bounding box and s_B = support max eps_i its largest softening radius.
 // Eight consecutive groups are walked together, one SIMD lane each (walk_batch): each gets
 // exactly the lists, in the same order, of its own walk, for ~10% less gravity time on the
 // collapsed Evrard sphere (the node tests are shared; the walk is bound by the chain of
@@ -19,8 +19,8 @@
 //
 // Opening criteria, for each node N met by the walk:
 //   * N is opened (never used as a multipole) when its bounding box overlaps B or lies
-//     closer to B than max(s_B, s_N), s_N = zeta max eps_j over N.  So every softened pair
-//     (r < zeta max(eps_i, eps_j)) is summed particle by particle exactly as in direct
+//     closer to B than max(s_B, s_N), s_N = support max eps_j over N.  So every softened pair
+//     (r < support max(eps_i, eps_j)) is summed particle by particle exactly as in direct
 //     summation, and multipoles are only used where every pair is Newtonian.
 //   * Otherwise, with d = distance from the nearest point of B to N's centre of mass and
 //     l = N's size = 2 max |corner - com| over the corners of N's bounding box (the
@@ -128,7 +128,7 @@ inline void push_absent(const gravity_detail::WalkNode* walk, int node, gravity_
 struct alignas(64) WalkBatch {
   static constexpr int kLanes = 8;
   double gmin[3][kLanes], gmax[3][kLanes];
-  double grs[kLanes];        // zeta max eps over the group's targets
+  double grs[kLanes];        // support max eps over the group's targets
   double rel_bound[kLanes];  // error_tolerance * min |a_old| (relative criterion)
   double use_rel[kLanes];    // 1: relative criterion, 0: geometric
   unsigned live = 0;         // lanes holding a group
@@ -226,7 +226,7 @@ struct SoftContext {
   const double* mass;
   const double* eps;   // softening lengths
   const double* epsinv; // 1 / eps
-  double zeta;         // kernel support in units of h
+  double support;      // kernel support in units of h
   const Kernel* kernel;
   const SoftKernel* sk;
 };
@@ -384,14 +384,14 @@ GravitySettings GravitySettings::from_params(const Params& params) {
 }
 
 Gravity::Gravity(const Kernel& kernel, const GravitySettings& s)
-    : kernel_(kernel), s_(s), zeta_(kernel.support()), mom_stride_(s.order >= 3 ? kStrideOct : kStrideQuad) {
+    : kernel_(kernel), s_(s), support_(kernel.support()), mom_stride_(s.order >= 3 ? kStrideOct : kStrideQuad) {
   if (!(s_.softening >= 0)) throw std::invalid_argument("Gravity: softening must be >= 0");
   if (s_.order != 2 && s_.order != 3) throw std::invalid_argument("Gravity: multipole order must be 2 or 3");
   SoftKernel& sk = soft_kernel_;
   const std::vector<Kernel::GravitySegment> segs = kernel.gravity_segments();
   if (segs.empty() || segs.size() > SoftKernel::kMaxSeg) throw std::logic_error("Gravity: unexpected kernel segments");
   sk.nseg = static_cast<int>(segs.size());
-  sk.zeta = zeta_;
+  sk.support = support_;
   for (int k = 0; k < sk.nseg; ++k) {
     sk.hi[k] = segs[k].hi;
     sk.mass_const[k] = segs[k].mass_const;
@@ -445,7 +445,7 @@ void Gravity::compute_moments(const Particles& p, const Octree& tree, const doub
         cx += mj * p.pos[j].x;
         cy += mj * p.pos[j].y;
         cz += mj * p.pos[j].z;
-        rs = std::max(rs, zeta_ * eps[j]);
+        rs = std::max(rs, support_ * eps[j]);
       }
     } else {
       for (int c = static_cast<int>(ii) + 1; c < n.next; c = nodes[c].next) {
@@ -754,7 +754,7 @@ GravityStats Gravity::walk_and_apply(Particles& p, const Octree& tree, const uns
   const double* pos = reinterpret_cast<const double*>(p.pos.data());
   const double* mass = p.mass.data();
   const SimdOps ops = simd_ops();
-  const SoftContext sc{pos, mass, eps, epsinv_.data(), zeta_, &kernel_,
+  const SoftContext sc{pos, mass, eps, epsinv_.data(), support_, &kernel_,
                        &soft_kernel_};
   long long n_node = 0, n_part = 0;
   bool incomplete = false;
@@ -812,7 +812,7 @@ GravityStats Gravity::walk_and_apply(Particles& p, const Octree& tree, const uns
               gmin[k] = std::min(gmin[k], p.pos[i][k]);
               gmax[k] = std::max(gmax[k], p.pos[i][k]);
             }
-            grs = std::max(grs, zeta_ * eps[i]);
+            grs = std::max(grs, support_ * eps[i]);
           }
         }
         double amin = std::numeric_limits<double>::infinity();
@@ -882,7 +882,7 @@ GravityStats Gravity::walk_and_apply(Particles& p, const Octree& tree, const uns
               smax = Vec3(std::max(smax.x, T.x[t]), std::max(smax.y, T.y[t]), std::max(smax.z, T.z[t]));
               hmax = std::max(hmax, T.h[t]);
             }
-            const double srs = zeta_ * hmax;
+            const double srs = support_ * hmax;
             L.sub_newton.clear();
             L.sub_soft.clear();
             ops.classify(SL, smin, smax, srs);  // SL.newton[k]: leaf k Newtonian for the subblock

@@ -1,7 +1,7 @@
 // Self-gravity with kernel-consistent softening (Price & Monaghan 2007, MNRAS 374, 1347).
 //
 // Pair interaction between particles i and j with softening lengths h_i and h_j (the
-// kernel's h: the softening is zero beyond zeta h):
+// kernel's h: the softening is zero beyond support h):
 //   phi_ij = -G m_j * 1/2 [Phi(r/h_i)/h_i + Phi(r/h_j)/h_j]             (Kernel::pot)
 //   a_ij   = -G m_j * 1/2 [F(r/h_i)/h_i^2 + F(r/h_j)/h_j^2] (x_i - x_j)/r  (Kernel::force = M/q^2)
 // symmetric in i and j, so the direct sum conserves momentum and angular momentum to
@@ -56,14 +56,14 @@ struct alignas(64) Lists {  // one per thread: own cache lines (no false sharing
 struct Group {
   int begin, end;
   Vec3 bmin, bmax;  // bounding box of its particles
-  double rsoft;     // max softening radius zeta * eps over its particles
+  double rsoft;     // max softening radius support * eps over its particles
 };
 // What the tree walk reads of a node, packed together (the walk is memory bound).
 struct WalkNode {
   double bmin[3], bmax[3];  // bounding box
   double com[3];            // centre of mass
   double l2;                // (node size)^2 for the opening criteria
-  double rsoft;             // max softening radius zeta * eps over the node's particles
+  double rsoft;             // max softening radius support * eps over the node's particles
   double gml2;              // G M l^2 for the relative criterion
   int next, begin, count;   // as TreeNode
   int flags;                // kLeaf | kMassless
@@ -79,7 +79,7 @@ struct Shift {
 struct SoftKernel {
   static constexpr int kMaxSeg = 4;
   int nseg = 0;
-  double zeta = 2;
+  double support = 2;  // Kernel::support()
   double hi[kMaxSeg], mass_const[kMaxSeg];
   int fdeg[kMaxSeg], pdeg[kMaxSeg];
   double fc[kMaxSeg][Poly::kMaxDegree + 1], pc[kMaxSeg][Poly::kMaxDegree + 1];
@@ -171,7 +171,7 @@ class Gravity {
 
   Kernel kernel_;
   GravitySettings s_;
-  double zeta_;
+  double support_;  // kernel_.support()
   NodeSize node_size_ = NodeSize::ComCorner;
   int walk_lanes_ = 8;
   int mom_stride_;                // doubles per node in moments_ (gravity.cpp: layout)

@@ -62,7 +62,7 @@ EMDEN_GIACT void soft_one(const gravity_detail::SoftKernel& K, V r, V rinv, V h,
   using Index = typename Lanes<V>::Index;
   V* const tag = nullptr;
   const V zero = V{};
-  const M far = r >= K.zeta * h;
+  const M far = r >= K.support * h;
   if constexpr (Lanes<V>::kOne) {
     if (far) {
       fo = rinv * rinv * rinv;
@@ -71,7 +71,7 @@ EMDEN_GIACT void soft_one(const gravity_detail::SoftKernel& K, V r, V rinv, V h,
     }
   }
   const V q = r * hinv;
-  const M qfar = q >= K.zeta;
+  const M qfar = q >= K.support;
   Index sel = Index{};
   for (int k = 1; k < K.nseg; ++k) sel = q >= K.hi[k - 1] ? Index{} + k : sel;
   V f = zero, ph = zero;

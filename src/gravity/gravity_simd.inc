@@ -74,14 +74,14 @@ inline void soft_flush(const SoftContext& c, Targets& T) {
 }
 
 // Possibly softened particle ranges.  The pairs beyond both softening radii,
-// r >= zeta max(eps_t, eps_j) with r > 0, are summed here as Newtonian; each other pair
+// r >= support max(eps_t, eps_j) with r > 0, are summed here as Newtonian; each other pair
 // (inside a softening radius, or the target itself) is queued (soft_pair_push) for the
 // SIMD kernel evaluation and accumulated separately, so each target's far and softened
 // sums both run in list order.
 template <class V>
 inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t, int t1) {
   const V x0 = vload<V>(T.x + t), y0 = vload<V>(T.y + t), z0 = vload<V>(T.z + t);
-  const V rs0 = vset<V>(c.zeta) * vload<V>(T.h + t);
+  const V rs0 = vset<V>(c.support) * vload<V>(T.h + t);
   const V rs0sq = rs0 * rs0;
   const V one = vset<V>(1.0), zero = vset<V>(0.0);
   const int lanes = t1 - t;  // targets of this call in this block (the rest: padding or others)
@@ -89,7 +89,7 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
   const double* __restrict pos = c.pos;
   const double* __restrict mass = c.mass;
   const double* __restrict eps = c.eps;
-  const double zeta = c.zeta;
+  const double support = c.support;
   V ax = zero, ay = zero, az = zero, pot = zero;
   for (int r = 0; r < nr; ++r) {
     const int end = ranges[2 * r + 1];
@@ -98,9 +98,9 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
       const V dy = vset<V>(pos[3 * j + 1]) - y0;
       const V dz = vset<V>(pos[3 * j + 2]) - z0;
       const V r2 = dx * dx + dy * dy + dz * dz;
-      const double rsj = zeta * eps[j];
-      const V rsj2 = vset<V>(rsj * rsj);  // (zeta eps_j)^2, as the walk's radii
-      const V rs2 = rs0sq > rsj2 ? rs0sq : rsj2;  // = max(rs0, zeta eps_j)^2
+      const double rsj = support * eps[j];
+      const V rsj2 = vset<V>(rsj * rsj);  // (support eps_j)^2, as the walk's radii
+      const V rs2 = rs0sq > rsj2 ? rs0sq : rsj2;  // = max(rs0, support eps_j)^2
       const auto far = (r2 >= rs2) & (r2 > zero);
       unsigned bits = ~mask_bits(far, static_cast<V*>(nullptr)) & all;
       // Inside lanes get rinv = 0: they add (+-)0 here and go to the queue.

@@ -9,7 +9,7 @@
 
 namespace emden {
 
-hydro_detail::KernelPolys::KernelPolys(const Kernel& kernel) : zeta(kernel.support()) {
+hydro_detail::KernelPolys::KernelPolys(const Kernel& kernel) : support(kernel.support()) {
   const std::vector<Kernel::PairSegment> segs = kernel.pair_segments();
   nseg = static_cast<int>(segs.size());
   if (nseg < 1 || nseg > kMaxSeg) throw std::logic_error("KernelPolys: unexpected kernel segments");
@@ -235,7 +235,7 @@ using NearSelectFn = int (*)(const CandidateBlock&, const double*, const Vec3&, 
 // The candidates of a block that may be within reach of a point of a box (open boundaries).
 using BoxSelectFn = int (*)(const CandidateBlock&, const double*, const Vec3&, const Vec3&, double, int*);
 
-// The interacting neighbours of one particle in the force loop (r < zeta max(h_i, h_j)),
+// The interacting neighbours of one particle in the force loop (r < support max(h_i, h_j)),
 // structure of arrays padded to whole vectors: what the pair terms read of each neighbour,
 // and the terms (summed afterwards in list order).
 struct PairList {
@@ -256,7 +256,7 @@ struct PairList {
 // What the pair terms read of particle i and of the settings.
 struct ForceTarget {
   double hinv, h4inv, pterm, qfac, alpha, zom;  // i's ForceRecord
-  double s2;                                    // (zeta h_i)^2
+  double s2;                                    // (support h_i)^2
   double rho, cs, u, P;
   Vec3 vel;
   double beta, alpha_u;
@@ -356,7 +356,7 @@ PairOps pair_ops() {
 }  // namespace
 
 DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const ActiveSet* act, WorkRange range) const {
-  const double zeta = kernel_.support();
+  const double support = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
   std::int64_t total_iter = 0, total_bisect = 0, total_neigh = 0, total_unconv = 0, total_solved = 0;
@@ -427,10 +427,10 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
             if (dt_prev > 0 && p.h[i] > 0)
               p.h[i] *= std::min(1.25, std::max(0.8, 1.0 + dt_prev * p.divv[i] / 3.0));
           }
-          for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, zeta * p.h[i]);
+          for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, support * p.h[i]);
         } else {  // block steps: h was predicted with the drift; only active particles count
           for (int i = group.begin; i < group.begin + group.count; ++i)
-            if (act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
+            if (act->active[i]) group_r = std::max(group_r, support * p.h[i]);
           if (group_r == 0.0) continue;  // no active particle with an h in this group
         }
         Vec3 gmin = group.bmin, gmax = group.bmax;
@@ -517,21 +517,21 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
             near.n = m;
             near_r = radius;
           };
-          // The list is gathered 2% beyond zeta h: a later, larger trial h rarely needs a new
+          // The list is gathered 2% beyond support h: a later, larger trial h rarely needs a new
           // gather, and the sums go over few pairs beyond the support (they add zeros, so the
           // margin does not change the results; 2% against 20% made density 15% faster).
           auto cover = [&](double h) {
-            if (zeta * h <= near_r) return;
-            const double want = 1.02 * zeta * h;
+            if (support * h <= near_r) return;
+            const double want = 1.02 * support * h;
             if (want <= group_r) {
               gather(want, group_block);
             } else {  // h grew past the group's candidates: walk again for this particle
               own_cand.clear();
               const std::size_t before = my_absent.size();
-              tree.candidates(xi, xi, 1.25 * zeta * h, false, own_cand, 1.0, partial ? &my_absent : nullptr);
+              tree.candidates(xi, xi, 1.25 * support * h, false, own_cand, 1.0, partial ? &my_absent : nullptr);
               missing = missing || my_absent.size() != before;
               own_block.fill(own_cand, p);
-              gather(1.25 * zeta * h, own_block);
+              gather(1.25 * support * h, own_block);
             }
           };
           // All sums of particle i at trial h: density and dh-derivative for the solve, and
@@ -631,7 +631,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
       }
     }
   }
-  if (range.whole(p.size()) && !tree.partial()) tree.refit(p, zeta);
+  if (range.whole(p.size()) && !tree.partial()) tree.refit(p, support);
   cache.ready = cache_on_;
   DensityStats st;
   st.iterations = total_iter;
@@ -656,7 +656,7 @@ using hydro_detail::ForceRecord;
 
 
 HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkRange range) const {
-  const double zeta = kernel_.support();
+  const double support = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
   const bool evolve_u = eos_.evolves_u();
@@ -709,10 +709,10 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
     for (auto& c : lane_cand) c.reserve(2048);
     CandidateBlock block;
     PairList pl;
-    std::vector<double> support2;  // (zeta h_j)^2 of each candidate
+    std::vector<double> support2;  // (support h_j)^2 of each candidate
     std::vector<int> keep;
     Vec3 lane_lo[kBatch], lane_hi[kBatch];  // each lane's group box
-    double lane_r2[kBatch];                 // and its largest (zeta h_i)^2
+    double lane_r2[kBatch];                 // and its largest (support h_i)^2
 #pragma omp for schedule(dynamic)
     for (int bi = 0; bi < nbatches; ++bi) {
       // kBatch consecutive groups, their candidates from one walk (as in density())
@@ -728,8 +728,8 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
         double group_r = 0.0, group_r2 = 0.0;
         for (int i = group.begin; i < group.begin + group.count; ++i)
           if (!act || act->active[i]) {
-            group_r = std::max(group_r, zeta * p.h[i]);
-            group_r2 = std::max(group_r2, zeta * zeta * h[i] * h[i]);  // as ri2max below
+            group_r = std::max(group_r, support * p.h[i]);
+            group_r2 = std::max(group_r2, support * support * h[i] * h[i]);  // as ri2max below
           }
         if (group_r == 0.0) continue;  // no active particle with an h in this group
         Vec3 gmin = group.bmin, gmax = group.bmax;
@@ -765,9 +765,9 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
         }
         block.fill(all, p);
         support2.resize(all.size() + kPad);
-        for (std::size_t k = 0; k < all.size(); ++k) support2[k] = zeta * zeta * h[all[k]] * h[all[k]];
+        for (std::size_t k = 0; k < all.size(); ++k) support2[k] = support * support * h[all[k]] * h[all[k]];
         std::fill(support2.begin() + all.size(), support2.end(), 0.0);  // padding: no support
-        if (!box.periodic) {  // only what can be within zeta max(h_i, h_j) of the group's box
+        if (!box.periodic) {  // only what can be within support max(h_i, h_j) of the group's box
           keep.resize(all.size() + kPad);
           block.compact(keep.data(), box_select(block, support2.data(), lane_lo[l], lane_hi[l], lane_r2[l], keep.data()),
                         support2.data());
@@ -778,9 +778,9 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
         for (int i = group.begin; i < group.begin + group.count; ++i) {
           if (act && !act->active[i]) continue;
           const ForceRecord& a = rec[i];
-          const double ri2max = zeta * zeta * h[i] * h[i];
+          const double ri2max = support * support * h[i] * h[i];
           const Vec3 xi = pos[i];
-          // The neighbours: r < zeta max(h_i, h_j), not i itself.
+          // The neighbours: r < support max(h_i, h_j), not i itself.
           const int m = select_pairs(block, support2.data(), xi, image_of, ri2max, i, pl.k.data());
           pl.n = m;
           for (int t = 0; t < m; ++t) {

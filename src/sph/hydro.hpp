@@ -83,11 +83,11 @@ struct ForceRecord {
 };
 // The density loop's candidate lists, kept for the force loop of the same step (instead
 // of a second tree walk per group).  density() walks each group with a margin -- radius
-// kMargin x its largest zeta h, and every node within kMargin x its support radius -- and
+// kMargin x its largest support h, and every node within kMargin x its support radius -- and
 // stores the list as ranges of particles (the walk appends whole leaves in tree order;
 // ranges a few particles apart are joined: ~10 B per particle at N = 10^6).  forces() uses a
 // group's list when it still holds everything a fresh symmetric walk would find: the
-// group's largest zeta h is within the stored radius and no node's support radius has grown
+// group's largest support h is within the stored radius and no node's support radius has grown
 // past kMargin x its value at the density walk (checked node by node); otherwise it walks
 // again.  The list is then filtered
 // per group (the particles within reach of the group's box) and per particle exactly as a
@@ -114,7 +114,7 @@ struct NeighbourCache {
 struct KernelPolys {
   static constexpr int kMaxSeg = 4, kCoef = Poly::kMaxDegree + 1;
   int nseg = 0;
-  double zeta = 2;
+  double support = 2;  // Kernel::support()
   double hi[kMaxSeg] = {};  // segment s covers [hi[s-1], hi[s]) (the first from 0)
   int wdeg[kMaxSeg] = {}, dwdeg[kMaxSeg] = {}, pdeg[kMaxSeg] = {}, fdeg[kMaxSeg] = {};
   double w[kMaxSeg][kCoef] = {}, dw[kMaxSeg][kCoef] = {}, pot[kMaxSeg][kCoef] = {}, force[kMaxSeg][kCoef] = {};

@@ -47,13 +47,13 @@ inline VMask<V> segment_of(const hydro_detail::KernelPolys& K, V q) {
   return sel;
 }
 
-// w'(q) of kernel shape S; zero for q >= zeta.
+// w'(q) of kernel shape S; zero for q >= support.
 template <class V, class S>
 inline V kernel_dw(const hydro_detail::KernelPolys& K, V q) {
   using VI = VMask<V>;
   V* const tag = nullptr;
   constexpr int nseg = S::kSeg;
-  const VI inside = q < vset<V>(K.zeta);
+  const VI inside = q < vset<V>(K.support);
   const VI sel = segment_of<V, S>(K, q);
   V out = vset<V>(0.0);
   for (int s = 0; s < nseg; ++s) {
@@ -65,16 +65,16 @@ inline V kernel_dw(const hydro_detail::KernelPolys& K, V q) {
 }
 
 // w(q), w'(q) and, with kGrav, dphi_dh(q) = pot(q) - q force(q) of kernel shape S on the
-// lanes of `inside` (zero elsewhere and for q >= zeta), as Kernel::w_dw and
+// lanes of `inside` (zero elsewhere and for q >= support), as Kernel::w_dw and
 // Kernel::dphi_dh compute them.  Returns the lane bits of `inside` as given: the neighbour
-// count counts r^2 < (zeta h)^2 even where rounding puts q at zeta (the pair adds zeros).
+// count counts r^2 < (support h)^2 even where rounding puts q at the support (the pair adds zeros).
 template <class V, class S, bool kGrav>
 inline unsigned w_dw_g(const hydro_detail::KernelPolys& K, V q, VMask<V> inside, V& w, V& dw, V& g) {
   using VI = VMask<V>;
   V* const tag = nullptr;
   constexpr int nseg = S::kSeg;
   const unsigned counted = mask_bits(inside, tag);
-  inside &= q < vset<V>(K.zeta);
+  inside &= q < vset<V>(K.support);
   const VI sel = segment_of<V, S>(K, q);
   w = dw = g = vset<V>(0.0);
   for (int s = 0; s < nseg; ++s) {
@@ -88,7 +88,7 @@ inline unsigned w_dw_g(const hydro_detail::KernelPolys& K, V q, VMask<V> inside,
 }
 
 // The density sums of one particle (velocity vi) at trial h over its neighbour list
-// (sph/hydro.cpp, Hydro::density), over the neighbours with r^2 < (zeta h)^2: rho,
+// (sph/hydro.cpp, Hydro::density), over the neighbours with r^2 < (support h)^2: rho,
 // drho/dh, div v, curl v and, with kGrav, the gravity grad-h sum sum_{j != i} m_j dphi_dh(q)
 // (the pair terms of sph/hydro_iact.hpp).  The other pairs give exact zeros; the particle
 // itself (r = 0, gm = 0) adds only to rho, drho/dh and the count, and so does a distinct
@@ -98,8 +98,8 @@ DensitySums density_sums(const hydro_detail::KernelPolys& K, NearList& nl, const
   namespace I = sph_iact;
   constexpr int W = vlanes<V>();
   const double hinv = 1.0 / h, hi3 = hinv * hinv * hinv, hi4 = hi3 * hinv;
-  const double zeta = K.zeta;
-  const V vhinv = vset<V>(hinv), vhi3 = vset<V>(hi3), vhi4 = vset<V>(hi4), r2max = vset<V>(zeta * zeta * h * h);
+  const double support = K.support;
+  const V vhinv = vset<V>(hinv), vhi3 = vset<V>(hi3), vhi4 = vset<V>(hi4), r2max = vset<V>(support * support * h * h);
   const V vix = vset<V>(vi.x), viy = vset<V>(vi.y), viz = vset<V>(vi.z);
   int count = 0;
   for (int k = 0; k < nl.n; k += W) {
@@ -227,7 +227,7 @@ NearSelectFn select_fn(bool forces, bool periodic) {
 // The pair terms of particle i's force sums (sph/hydro.cpp, Hydro::forces; equations in
 // sph/hydro.hpp, each term in sph/hydro_iact.hpp), for each neighbour j of the list,
 // d = x_i - x_j, r = |d|: grad_i W_ij(h_i) = F_i d, F_i = w'(r/h_i) / (h_i^4 r) for
-// r < zeta h_i (else 0), F_j with h_j; the acceleration and grad-h gravity coefficients
+// r < support h_i (else 0), F_j with h_j; the acceleration and grad-h gravity coefficients
 // (t_a = c d, t_g = c_g d, both subtracted), the pdV, viscous and conductive du/dt and the
 // signal speed.
 template <class V, class S>

@@ -91,30 +91,30 @@ Kernel::Kernel(const std::string& name) : name_(name) {
   std::vector<Poly> raw;
   if (name == "cubic") {
     // w = 1/4 (2-q)^3 - (1-q)^3  (Monaghan & Lattanzio 1985)
-    zeta_ = 2.0; hfact_ = 1.2; sigma_ = 1.0 / kPi;
+    support_ = 2.0; hfact_ = 1.2; sigma_ = 1.0 / kPi;
     breaks = {0.0, 1.0, 2.0};
     raw = mspline(breaks, {2.0, 1.0}, {0.25, -1.0}, 3);
   } else if (name == "quartic") {
-    zeta_ = 2.5; hfact_ = 1.2; sigma_ = 1.0 / (20.0 * kPi);
+    support_ = 2.5; hfact_ = 1.2; sigma_ = 1.0 / (20.0 * kPi);
     breaks = {0.0, 0.5, 1.5, 2.5};
     raw = mspline(breaks, {2.5, 1.5, 0.5}, {1.0, -5.0, 10.0}, 4);
   } else if (name == "quintic") {
-    zeta_ = 3.0; hfact_ = 1.0; sigma_ = 1.0 / (120.0 * kPi);
+    support_ = 3.0; hfact_ = 1.0; sigma_ = 1.0 / (120.0 * kPi);
     breaks = {0.0, 1.0, 2.0, 3.0};
     raw = mspline(breaks, {3.0, 2.0, 1.0}, {1.0, -6.0, 15.0}, 5);
   } else if (name == "wendland_c2") {
     // (1 - q/2)^4 (1 + 2q)
-    zeta_ = 2.0; hfact_ = 1.3; sigma_ = 21.0 / (16.0 * kPi);
+    support_ = 2.0; hfact_ = 1.3; sigma_ = 21.0 / (16.0 * kPi);
     breaks = {0.0, 2.0};
     raw = {mul(power(make_poly({1.0, -0.5}), 4), make_poly({1.0, 2.0}))};
   } else if (name == "wendland_c4") {
     // (1 - q/2)^6 (1 + 3q + 35/12 q^2)
-    zeta_ = 2.0; hfact_ = 1.5; sigma_ = 495.0 / (256.0 * kPi);
+    support_ = 2.0; hfact_ = 1.5; sigma_ = 495.0 / (256.0 * kPi);
     breaks = {0.0, 2.0};
     raw = {mul(power(make_poly({1.0, -0.5}), 6), make_poly({1.0, 3.0, 35.0 / 12.0}))};
   } else if (name == "wendland_c6") {
     // (1 - q/2)^8 (1 + 4q + 25/4 q^2 + 4 q^3)
-    zeta_ = 2.0; hfact_ = 1.6; sigma_ = 1365.0 / (512.0 * kPi);
+    support_ = 2.0; hfact_ = 1.6; sigma_ = 1365.0 / (512.0 * kPi);
     breaks = {0.0, 2.0};
     raw = {mul(power(make_poly({1.0, -0.5}), 8), make_poly({1.0, 4.0, 6.25, 4.0}))};
   } else {
@@ -142,8 +142,8 @@ void Kernel::build(const std::vector<double>& breaks, const std::vector<Poly>& r
     for (int k = 3; k <= s.mass_poly.degree; ++k) s.force_poly.c[k - 2] = s.mass_poly.c[k];
     segs_.push_back(s);
   }
-  // Phi(q) = Phi(hi) + int_q^hi M(s)/s^2 ds, integrated inward from Phi(zeta) = 1/zeta.
-  double pot_at_hi = 1.0 / zeta_;
+  // Phi(q) = Phi(hi) + int_q^hi M(s)/s^2 ds, integrated inward from Phi(support) = 1/support.
+  double pot_at_hi = 1.0 / support_;
   for (std::size_t j = segs_.size(); j-- > 0;) {
     Segment& s = segs_[j];
     const Poly B = integral(s.force_poly);  // int of the polynomial part of M/q^2
@@ -158,19 +158,19 @@ void Kernel::build(const std::vector<double>& breaks, const std::vector<Poly>& r
 }
 
 double Kernel::mass_fraction(double q) const {
-  if (q >= zeta_) return 1.0;
+  if (q >= support_) return 1.0;
   const Segment& s = seg(q);
   return s.mass_const + s.mass_poly(q);
 }
 
 double Kernel::force(double q) const {
-  if (q >= zeta_) return 1.0 / (q * q);
+  if (q >= support_) return 1.0 / (q * q);
   const Segment& s = seg(q);
   return (s.mass_const != 0.0 ? s.mass_const / (q * q) : 0.0) + s.force_poly(q);
 }
 
 double Kernel::pot(double q) const {
-  if (q >= zeta_) return 1.0 / q;
+  if (q >= support_) return 1.0 / q;
   const Segment& s = seg(q);
   return (s.mass_const != 0.0 ? s.mass_const / q : 0.0) + s.pot_poly(q);
 }
@@ -182,7 +182,7 @@ std::vector<Kernel::PairSegment> Kernel::pair_segments() const {
 }
 
 double Kernel::dphi_dh(double q) const {
-  if (q >= zeta_) return 0.0;
+  if (q >= support_) return 0.0;
   const Segment& s = seg(q);
   // Phi - M/q: the mass_const/q parts cancel; mass_poly/q = q * force_poly.
   return s.pot_poly(q) - q * s.force_poly(q);

@@ -1,18 +1,19 @@
-// Smoothing kernels, W(r, h) = w(q) / h^3 with q = r / h, compact support q < zeta.
+// Smoothing kernels, W(r, h) = w(q) / h^3 with q = r / h, compact support: w = 0 for
+// q >= support (the support radius in units of h, Kernel::support()).
 //
 // Every kernel here is a piecewise polynomial in q, so it is stored as exact power-series
 // coefficients on each segment.  From them the constructor derives, by exact polynomial
 // integration, the functions that kernel-consistent gravitational softening needs
 // (Price & Monaghan 2007, MNRAS 374, 1347, eqs. 13-30):
 //   enclosed mass fraction  M(q) = 4 pi int_0^q w(s) s^2 ds
-//   softened potential      phi(r, h) = -G m Phi(q) / h,   Phi(q) = 1/q for q >= zeta
+//   softened potential      phi(r, h) = -G m Phi(q) / h,   Phi(q) = 1/q for q >= support
 //   softened force          -dphi/dr  = -G m M(q) / r^2  (so -dphi/dr = F exactly)
 //   d phi / d h             =  G m [Phi(q) - M(q)/q] / h^2
 // Kernels (3D normalisation sigma):
-//   cubic   M4, zeta 2   (Monaghan & Lattanzio 1985)        sigma = 1/pi
-//   quartic M5, zeta 2.5                                     sigma = 1/(20 pi)
-//   quintic M6, zeta 3                                       sigma = 1/(120 pi)
-//   wendland_c2/c4/c6, zeta 2 (Wendland 1995; Dehnen & Aly 2012, MNRAS 425, 1068)
+//   cubic   M4, support 2   (Monaghan & Lattanzio 1985)     sigma = 1/pi
+//   quartic M5, support 2.5                                  sigma = 1/(20 pi)
+//   quintic M6, support 3                                    sigma = 1/(120 pi)
+//   wendland_c2/c4/c6, support 2 (Wendland 1995; Dehnen & Aly 2012, MNRAS 425, 1068)
 //           sigma = 21/(16 pi), 495/(256 pi), 1365/(512 pi)
 #pragma once
 
@@ -43,15 +44,15 @@ class Kernel {
   static const std::vector<std::string>& names();
 
   const std::string& name() const { return name_; }
-  double support() const { return zeta_; }          // zeta: W = 0 for r >= zeta h
+  double support() const { return support_; }       // W = 0 for r >= support h
   double default_hfact() const { return hfact_; }
   double sigma() const { return sigma_; }           // 3D normalisation constant
 
-  double w(double q) const { return q >= zeta_ ? 0.0 : seg(q).w(q); }
-  double dw(double q) const { return q >= zeta_ ? 0.0 : seg(q).dw(q); }
+  double w(double q) const { return q >= support_ ? 0.0 : seg(q).w(q); }
+  double dw(double q) const { return q >= support_ ? 0.0 : seg(q).dw(q); }
   // Both at once (one segment lookup), for the hot loops.
   void w_dw(double q, double& w_out, double& dw_out) const {
-    if (q >= zeta_) { w_out = dw_out = 0.0; return; }
+    if (q >= support_) { w_out = dw_out = 0.0; return; }
     const Segment& s = seg(q);
     w_out = s.w(q);
     dw_out = s.dw(q);
@@ -66,7 +67,7 @@ class Kernel {
   double dphi_dh(double q) const;        // Phi(q) - M(q)/q
   // The pieces of force_pot, segment by segment, for vectorised copies of it (the gravity
   // tree's softened pairs): segment k covers q < hi (and q >= the previous hi; the first
-  // segment starts at 0, the last one ends at zeta); on it force = mass_const/q^2 +
+  // segment starts at 0, the last one ends at the support); on it force = mass_const/q^2 +
   // force_poly(q) and pot = mass_const/q + pot_poly(q), the mass_const terms only where
   // mass_const != 0 -- exactly the operations force_pot performs.
   struct GravitySegment {
@@ -89,7 +90,7 @@ class Kernel {
   std::vector<PairSegment> pair_segments() const;
   // force(q) and pot(q) with one segment lookup (the softened-gravity inner loop).
   void force_pot(double q, double& f, double& phi) const {
-    if (q >= zeta_) {
+    if (q >= support_) {
       f = 1.0 / (q * q);
       phi = 1.0 / q;
       return;
@@ -123,7 +124,7 @@ class Kernel {
   void build(const std::vector<double>& breaks, const std::vector<Poly>& raw);
 
   std::string name_;
-  double zeta_ = 2.0, hfact_ = 1.2, sigma_ = 0.0;
+  double support_ = 2.0, hfact_ = 1.2, sigma_ = 0.0;
   std::vector<Segment> segs_;
 };
 

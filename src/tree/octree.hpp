@@ -21,7 +21,7 @@ struct TreeNode {
   Vec3 center;          // geometric centre of the cubic cell
   double half = 0.0;    // half side of the cubic cell
   Vec3 bmin, bmax;      // tight bounding box of the node's particles
-  double hsupport = 0;  // max support radius (zeta h) over the node's particles
+  double hsupport = 0;  // max support radius (support h) over the node's particles
   int begin = 0;        // first particle
   int count = 0;        // number of particles
   int next = 0;         // index of the node after this subtree (depth-first order)
@@ -119,7 +119,7 @@ class Octree {
 
   // Appends to `out` every particle index j in nodes whose box lies within `radius` of the
   // group box [gmin, gmax].  With `symmetric`, a node is also taken when the group lies
-  // within support_scale x the node's own support radius (so j's with zeta h_j > radius are
+  // within support_scale x the node's own support radius (so j's with support h_j > radius are
   // found too).
   void candidates(const Vec3& gmin, const Vec3& gmax, double radius, bool symmetric,
                   std::vector<int>& out, double support_scale = 1.0, std::vector<int>* absent = nullptr) const;
