@@ -1,5 +1,7 @@
 #include "sph/hydro.hpp"
 
+#include "sph/h_solve.hpp"
+
 #include "util/simd_level.hpp"
 
 #include <algorithm>
@@ -361,7 +363,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
   const std::vector<int>& groups = tree.groups();
   std::int64_t total_iter = 0, total_bisect = 0, total_neigh = 0, total_unconv = 0, total_solved = 0;
   int max_iter = 0;
-  const int max_evals = std::max(1, s_.h_max_iterations);
+  const HSolveParams solve_params{s_.hfact, s_.h_tolerance, std::max(1, s_.h_max_iterations)};
   std::vector<int> unconverged;  // particle indices (merged from the threads, then sorted)
 
   // The pair sums for this kernel's shape, the gravity term and the CPU (once per call).
@@ -536,64 +538,31 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
           };
           // All sums of particle i at trial h: density and dh-derivative for the solve, and
           // (so that a converged first iteration needs no second pass) div v, curl v and the
-          // gravity grad-h sum.
+          // gravity grad-h sum.  The sums of the last evaluated h are kept: it is within the
+          // tolerance of the root.
           const Vec3 vi = p.vel[i];
-          auto sums_at = [&](double h) {
-            cover(h);
-            return sums_fn(polys_, near, vi, h);
-          };
-
-          // Newton-Raphson on f(h) = rho_sum(h) - m (hfact/h)^3, safeguarded by a bracket
-          // [lo, hi] that every evaluation tightens: f < 0 means h is too small.  When Newton
-          // leaves the bracket (or is slow) the step bisects.  At most h_max_iterations
-          // evaluations: a particle not converged by then is counted in DensityStats.
-          // The sums of the last evaluated h are kept: it is within the tolerance of the root.
-          double h = p.h[i] > 0 ? p.h[i] : 0.1;
-          double lo = 0.0, hi_b = std::numeric_limits<double>::infinity();
-          bool bisected = false, done = false;
-          int it = 0;
           DensitySums s;
-          for (;; ++it) {
-            s = sums_at(h);
-            const double rho_h = mi * std::pow(s_.hfact / h, 3);
-            const double f = s.rho - rho_h;
-            const double df = s.drho_dh + 3.0 * rho_h / h;
-            if (f < 0) lo = std::max(lo, h); else hi_b = std::min(hi_b, h);
-            // Newton's step if it stays in the bracket.  Not bracketed yet (the first steps
-            // from a poor guess), also the fixed-point step h = hfact (m/rho(h))^(1/3) within a
-            // factor 4, whichever goes further (from h 100x too small Newton alone grows h by
-            // only 4/3 per step); bracketed and Newton outside it, bisection.
-            const bool bracketed = std::isfinite(hi_b) && lo > 0;
-            const double h_fp = s.rho > 0 ? s_.hfact * std::cbrt(mi / s.rho) : 4.0 * h;
-            double h_new = df > 0 ? h - f / df : -1.0;
-            const bool newton_in = h_new > lo && h_new < hi_b;
-            if (!bracketed) {
-              const double fp = f < 0 ? std::min(4.0 * h, std::max(1.26 * h, h_fp))
-                                      : std::max(0.25 * h, std::min(0.79 * h, h_fp));
-              if (!newton_in) h_new = fp;
-              else h_new = f < 0 ? std::max(h_new, std::min(4.0 * h, h_fp)) : std::min(h_new, std::max(0.25 * h, h_fp));
-            } else if (!newton_in) {
-              bisected = bisected || it >= 1;
-              h_new = 0.5 * (lo + hi_b);
-            }
-            done = std::abs(h_new - h) < s_.h_tolerance * h ||
-                   (std::isfinite(hi_b) && hi_b - lo < s_.h_tolerance * h);
-            if (done || it + 1 >= max_evals) break;
-            h = h_new;
-          }
-          total_iter += it + 1;
-          max_iter = std::max(max_iter, it + 1);
-          if (bisected) ++total_bisect;
-          if (!done) {
+          auto rho_at = [&](double h) {
+            cover(h);
+            s = sums_fn(polys_, near, vi, h);
+            return RhoAtH{s.rho, s.drho_dh};
+          };
+          // A particle not converged after h_max_iterations evaluations is counted in
+          // DensityStats.
+          const HSolution sol = solve_h(rho_at, mi, p.h[i] > 0 ? p.h[i] : 0.1, solve_params);
+          total_iter += sol.evaluations;
+          max_iter = std::max(max_iter, sol.evaluations);
+          if (sol.bisected) ++total_bisect;
+          if (!sol.converged) {
             ++total_unconv;
             my_unconverged.push_back(i);
           }
 
-          const double hinv = 1.0 / h;
-          const double rho = s.rho, drho_dh = s.drho_dh, dphidh = s.dphidh, divv = s.divv;
+          const double h = sol.h, hinv = 1.0 / h;
+          const double rho = sol.rho, dphidh = s.dphidh, divv = s.divv;
           const Vec3 curl = s.curl;
           const int nn = s.n;
-          const double omega = 1.0 + h / (3.0 * rho) * drho_dh;
+          const double omega = sol.omega;
           const double old_divv = p.divv[i];
           p.h[i] = h;
           p.rho[i] = rho;
