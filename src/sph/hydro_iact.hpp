@@ -33,8 +33,8 @@ EMDEN_IACT V abs_v(V x) {
   return (V)((M)x & (M{} + 0x7fffffffffffffffLL));
 }
 
-// ---- Density pairs: the sums of the h-rho solve and the velocity derivatives (Price 2012,
-// J. Comput. Phys. 231, 759, sec. 2.6 and 3.2).
+// ---- Density pairs: the sums of the h-rho solve (sph/h_solve.hpp) and the SPH velocity
+// derivatives (Price 2012, J. Comput. Phys. 231, 759).
 
 // m_j W_ij(h) = m_j w(q) / h^3: rho_i = sum_j of these.
 template <class V>
@@ -62,8 +62,7 @@ EMDEN_IACT V divv_term(V mF, V dx, V dy, V dz, V ux, V uy, V uz) {
   return (ux * dx + uy * dy + uz * dz) * mF;
 }
 
-// m_j v_ij x grad_i W_ij: curl v_i = sum_j of these / (Omega_i rho_i) (the sign is irrelevant:
-// only |curl v| is used).
+// m_j v_ij x grad_i W_ij: |curl v_i| = |sum_j of these| / (Omega_i rho_i).
 template <class V>
 EMDEN_IACT Vec3V<V> curlv_term(V mF, V dx, V dy, V dz, V ux, V uy, V uz) {
   return {mF * (uy * dz - uz * dy), mF * (uz * dx - ux * dz), mF * (ux * dy - uy * dx)};
@@ -77,8 +76,9 @@ EMDEN_IACT V grav_dphidh_term(V gm, V dphi_dh) {
 }
 
 // ---- Force pairs: the grad-h momentum and energy equations (Price 2012; sph/hydro.hpp) with
-// the signal-velocity viscosity (Monaghan 1997, J. Comput. Phys. 136, 298).  pterm = P/(Omega rho^2), qfac = 1/(Omega rho^2) per particle; Fi, Fj the
-// kernel-gradient factors with h_i and h_j (zero beyond each support).
+// the signal-velocity viscosity (Monaghan 1997, J. Comput. Phys. 136, 298).  Per particle
+// pterm = P/(Omega rho^2) and qfac = 1/(Omega rho^2); Fi, Fj the kernel-gradient factors
+// with h_i and h_j (zero beyond each support).
 
 // F = w'(q) / (h^4 r): grad_i W_ij(h) = F x_ij.
 template <class V>
@@ -129,7 +129,8 @@ EMDEN_IACT V visc_heat_term(V m, V q_i, V qfac_i, V vd, V Fi) {
 }
 
 // Artificial conductivity (Price 2008, J. Comput. Phys. 227, 10040): du_i/dt gets
-//   m_j alpha_u v_sig^u (u_i - u_j) Fbar r / rhobar,  Fbar = (F_i + F_j)/2, rhobar = (rho_i + rho_j)/2
+//   m_j alpha_u v_sig^u (u_i - u_j) Fbar r / rhobar,
+//   Fbar = (F_i + F_j)/2, rhobar = (rho_i + rho_j)/2
 // (Fbar r = -|grad W| averaged over h_i and h_j; the sum is antisymmetric in i, j, so the
 // pair conserves m_i u_i + m_j u_j).  v_sig^u = sqrt(|P_i - P_j| / rhobar) (Price 2008;
 // pressure_signal2 is its square, the caller takes the root) or |w|.

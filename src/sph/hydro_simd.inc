@@ -67,7 +67,8 @@ inline V kernel_dw(const hydro_detail::KernelPolys& K, V q) {
 // w(q), w'(q) and, with kGrav, dphi_dh(q) = pot(q) - q force(q) of kernel shape S on the
 // lanes of `inside` (zero elsewhere and for q >= support), as Kernel::w_dw and
 // Kernel::dphi_dh compute them.  Returns the lane bits of `inside` as given: the neighbour
-// count counts r^2 < (support h)^2 even where rounding puts q at the support (the pair adds zeros).
+// count counts r^2 < (support h)^2 even where rounding puts q at the support (the pair
+// adds zeros).
 template <class V, class S, bool kGrav>
 inline unsigned w_dw_g(const hydro_detail::KernelPolys& K, V q, VMask<V> inside, V& w, V& dw, V& g) {
   using VI = VMask<V>;
