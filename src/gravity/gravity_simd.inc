@@ -1,6 +1,7 @@
 // Gravity application loops, included by gravity.cpp once per instruction set, each time
 // inside its own namespace and (for AVX2 / AVX-512) a `#pragma GCC target` region.  No
-// headers are included here: everything the loops use is compiled for the region's target.
+// system headers are included here: everything the loops use (util/simd_vec.inc, the
+// softened pair of gravity/gravity_iact.hpp) is compiled for the region's target.
 //
 // Requires from the includer: structs Targets, SoftPairs, SoftContext, SoftKernel, WalkBatch,
 // SoftLeaves, Vec3,
@@ -14,6 +15,7 @@
 // vector width and instruction set.
 
 #include "util/simd_vec.inc"
+#include "gravity/gravity_iact.hpp"
 
 // Newtonian particle ranges [r[2k], r[2k+1]): a += m d / r^3, pot += m / r (d = x_j - x_t).
 template <class V>
@@ -43,59 +45,13 @@ inline void newton_block(const double* __restrict pos, const double* __restrict 
   vadd_store(T.pot + t, pot);
 }
 
-// Kernel::force_pot(r / h) scaled to a pair's separation as in softened_pair's one():
-// fo = F(q) / (h^2 r), po = Phi(q) / h, Newtonian for r >= zeta h; same operations, lane
-// by lane, as the scalar code (segments evaluated for every lane, then selected).
-template <class V>
-inline void soft_one(const SoftKernel& K, V r, V rinv, V h, V hinv, V& fo, V& po) {
-  using VI = decltype(r < r);
-  V* const tag = nullptr;
-  const V one = vset<V>(1.0), zero = vset<V>(0.0);
-  const V q = r * hinv;
-  const VI far = r >= vset<V>(K.zeta) * h;
-  const VI qfar = q >= vset<V>(K.zeta);
-  VI sel = VI{};
-  for (int k = 1; k < K.nseg; ++k) sel = q >= vset<V>(K.hi[k - 1]) ? VI{} + k : sel;
-  V f = zero, ph = zero;
-  for (int k = 0; k < K.nseg; ++k) {
-    const VI in = sel == k;
-    if (!mask_bits(in & ~far & ~qfar, tag)) continue;  // no lane needs this segment
-    V fk = zero, pk = zero;
-    for (int d = K.fdeg[k]; d >= 0; --d) fk = fk * q + vset<V>(K.fc[k][d]);
-    for (int d = K.pdeg[k]; d >= 0; --d) pk = pk * q + vset<V>(K.pc[k][d]);
-    if (K.mass_const[k] != 0.0) {
-      const V qi = one / q;
-      const V mc = vset<V>(K.mass_const[k]);
-      fk = mc * qi * qi + fk;
-      pk = mc * qi + pk;
-    }
-    f = in ? fk : f;
-    ph = in ? pk : ph;
-  }
-  if (mask_bits(qfar & ~far, tag)) {  // rounding put q at zeta although r < zeta h
-    f = qfar ? one / (q * q) : f;
-    ph = qfar ? one / q : ph;
-  }
-  f = f * (hinv * hinv * rinv);
-  ph = ph * hinv;
-  fo = far ? rinv * rinv * rinv : f;
-  po = far ? rinv : ph;
-}
-
-// Pair force factor and potential of queued pairs k .. k+W-1 (softened_pair's arithmetic;
+// Pair force factor and potential of queued pairs k .. k+W-1 (gravity_iact::soft_pair;
 // coincident pairs are redone by soft_pairs_accumulate).
 template <class V>
 inline void soft_eval_block(const SoftKernel& K, SoftPairs& S, int k) {
-  const V r2 = vload<V>(S.r2 + k), hi = vload<V>(S.hi + k), hj = vload<V>(S.hj + k);
-  const V r = vsqrt(r2);
-  const V rinv = vset<V>(1.0) / r;
-  V fi, pi, fj, pj;
-  soft_one(K, r, rinv, hi, vload<V>(S.hinvi + k), fi, pi);
-  soft_one(K, r, rinv, hj, vload<V>(S.hinvj + k), fj, pj);
-  const auto same = hj == hi;
-  const V half = vset<V>(0.5);
-  const V f = same ? fi : half * (fi + fj);
-  const V ph = same ? pi : half * (pi + pj);
+  V f, ph;
+  gravity_iact::soft_pair(K, vload<V>(S.r2 + k), vload<V>(S.hi + k), vload<V>(S.hinvi + k), vload<V>(S.hj + k),
+                          vload<V>(S.hinvj + k), f, ph);
   __builtin_memcpy(S.f + k, &f, sizeof f);
   __builtin_memcpy(S.ph + k, &ph, sizeof ph);
 }
@@ -118,14 +74,14 @@ inline void soft_flush(const SoftContext& c, Targets& T) {
 }
 
 // Possibly softened particle ranges.  The pairs beyond both softening radii,
-// r >= zeta max(eps_t, eps_j) with r > 0, are summed here as Newtonian; each other pair
+// r >= support max(eps_t, eps_j) with r > 0, are summed here as Newtonian; each other pair
 // (inside a softening radius, or the target itself) is queued (soft_pair_push) for the
 // SIMD kernel evaluation and accumulated separately, so each target's far and softened
 // sums both run in list order.
 template <class V>
 inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets& T, int t, int t1) {
   const V x0 = vload<V>(T.x + t), y0 = vload<V>(T.y + t), z0 = vload<V>(T.z + t);
-  const V rs0 = vset<V>(c.zeta) * vload<V>(T.h + t);
+  const V rs0 = vset<V>(c.support) * vload<V>(T.h + t);
   const V rs0sq = rs0 * rs0;
   const V one = vset<V>(1.0), zero = vset<V>(0.0);
   const int lanes = t1 - t;  // targets of this call in this block (the rest: padding or others)
@@ -133,7 +89,7 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
   const double* __restrict pos = c.pos;
   const double* __restrict mass = c.mass;
   const double* __restrict eps = c.eps;
-  const double zeta = c.zeta;
+  const double support = c.support;
   V ax = zero, ay = zero, az = zero, pot = zero;
   for (int r = 0; r < nr; ++r) {
     const int end = ranges[2 * r + 1];
@@ -142,9 +98,9 @@ inline void soft_block(const SoftContext& c, const int* ranges, int nr, Targets&
       const V dy = vset<V>(pos[3 * j + 1]) - y0;
       const V dz = vset<V>(pos[3 * j + 2]) - z0;
       const V r2 = dx * dx + dy * dy + dz * dz;
-      const double rsj = zeta * eps[j];
-      const V rsj2 = vset<V>(rsj * rsj);  // (zeta eps_j)^2, as the walk's radii
-      const V rs2 = rs0sq > rsj2 ? rs0sq : rsj2;  // = max(rs0, zeta eps_j)^2
+      const double rsj = support * eps[j];
+      const V rsj2 = vset<V>(rsj * rsj);  // (support eps_j)^2, as the walk's radii
+      const V rs2 = rs0sq > rsj2 ? rs0sq : rsj2;  // = max(rs0, support eps_j)^2
       const auto far = (r2 >= rs2) & (r2 > zero);
       unsigned bits = ~mask_bits(far, static_cast<V*>(nullptr)) & all;
       // Inside lanes get rinv = 0: they add (+-)0 here and go to the queue.

@@ -1,5 +1,7 @@
 #include "sph/hydro.hpp"
 
+#include "sph/h_solve.hpp"
+
 #include "util/simd_level.hpp"
 
 #include <algorithm>
@@ -9,7 +11,7 @@
 
 namespace emden {
 
-hydro_detail::KernelPolys::KernelPolys(const Kernel& kernel) : zeta(kernel.support()) {
+hydro_detail::KernelPolys::KernelPolys(const Kernel& kernel) : support(kernel.support()) {
   const std::vector<Kernel::PairSegment> segs = kernel.pair_segments();
   nseg = static_cast<int>(segs.size());
   if (nseg < 1 || nseg > kMaxSeg) throw std::logic_error("KernelPolys: unexpected kernel segments");
@@ -235,7 +237,7 @@ using NearSelectFn = int (*)(const CandidateBlock&, const double*, const Vec3&, 
 // The candidates of a block that may be within reach of a point of a box (open boundaries).
 using BoxSelectFn = int (*)(const CandidateBlock&, const double*, const Vec3&, const Vec3&, double, int*);
 
-// The interacting neighbours of one particle in the force loop (r < zeta max(h_i, h_j)),
+// The interacting neighbours of one particle in the force loop (r < support max(h_i, h_j)),
 // structure of arrays padded to whole vectors: what the pair terms read of each neighbour,
 // and the terms (summed afterwards in list order).
 struct PairList {
@@ -256,7 +258,7 @@ struct PairList {
 // What the pair terms read of particle i and of the settings.
 struct ForceTarget {
   double hinv, h4inv, pterm, qfac, alpha, zom;  // i's ForceRecord
-  double s2;                                    // (zeta h_i)^2
+  double s2;                                    // (support h_i)^2
   double rho, cs, u, P;
   Vec3 vel;
   double beta, alpha_u;
@@ -356,12 +358,12 @@ PairOps pair_ops() {
 }  // namespace
 
 DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const ActiveSet* act, WorkRange range) const {
-  const double zeta = kernel_.support();
+  const double support = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
   std::int64_t total_iter = 0, total_bisect = 0, total_neigh = 0, total_unconv = 0, total_solved = 0;
   int max_iter = 0;
-  const int max_evals = std::max(1, s_.h_max_iterations);
+  const HSolveParams solve_params{s_.hfact, s_.h_tolerance, std::max(1, s_.h_max_iterations)};
   std::vector<int> unconverged;  // particle indices (merged from the threads, then sorted)
 
   // The pair sums for this kernel's shape, the gravity term and the CPU (once per call).
@@ -427,10 +429,10 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
             if (dt_prev > 0 && p.h[i] > 0)
               p.h[i] *= std::min(1.25, std::max(0.8, 1.0 + dt_prev * p.divv[i] / 3.0));
           }
-          for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, zeta * p.h[i]);
+          for (int i = group.begin; i < group.begin + group.count; ++i) group_r = std::max(group_r, support * p.h[i]);
         } else {  // block steps: h was predicted with the drift; only active particles count
           for (int i = group.begin; i < group.begin + group.count; ++i)
-            if (act->active[i]) group_r = std::max(group_r, zeta * p.h[i]);
+            if (act->active[i]) group_r = std::max(group_r, support * p.h[i]);
           if (group_r == 0.0) continue;  // no active particle with an h in this group
         }
         Vec3 gmin = group.bmin, gmax = group.bmax;
@@ -517,83 +519,50 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
             near.n = m;
             near_r = radius;
           };
-          // The list is gathered 2% beyond zeta h: a later, larger trial h rarely needs a new
+          // The list is gathered 2% beyond support h: a later, larger trial h rarely needs a new
           // gather, and the sums go over few pairs beyond the support (they add zeros, so the
           // margin does not change the results; 2% against 20% made density 15% faster).
           auto cover = [&](double h) {
-            if (zeta * h <= near_r) return;
-            const double want = 1.02 * zeta * h;
+            if (support * h <= near_r) return;
+            const double want = 1.02 * support * h;
             if (want <= group_r) {
               gather(want, group_block);
             } else {  // h grew past the group's candidates: walk again for this particle
               own_cand.clear();
               const std::size_t before = my_absent.size();
-              tree.candidates(xi, xi, 1.25 * zeta * h, false, own_cand, 1.0, partial ? &my_absent : nullptr);
+              tree.candidates(xi, xi, 1.25 * support * h, false, own_cand, 1.0, partial ? &my_absent : nullptr);
               missing = missing || my_absent.size() != before;
               own_block.fill(own_cand, p);
-              gather(1.25 * zeta * h, own_block);
+              gather(1.25 * support * h, own_block);
             }
           };
           // All sums of particle i at trial h: density and dh-derivative for the solve, and
           // (so that a converged first iteration needs no second pass) div v, curl v and the
-          // gravity grad-h sum.
+          // gravity grad-h sum.  The sums of the last evaluated h are kept: it is within the
+          // tolerance of the root.
           const Vec3 vi = p.vel[i];
-          auto sums_at = [&](double h) {
-            cover(h);
-            return sums_fn(polys_, near, vi, h);
-          };
-
-          // Newton-Raphson on f(h) = rho_sum(h) - m (hfact/h)^3, safeguarded by a bracket
-          // [lo, hi] that every evaluation tightens: f < 0 means h is too small.  When Newton
-          // leaves the bracket (or is slow) the step bisects.  At most h_max_iterations
-          // evaluations: a particle not converged by then is counted in DensityStats.
-          // The sums of the last evaluated h are kept: it is within the tolerance of the root.
-          double h = p.h[i] > 0 ? p.h[i] : 0.1;
-          double lo = 0.0, hi_b = std::numeric_limits<double>::infinity();
-          bool bisected = false, done = false;
-          int it = 0;
           DensitySums s;
-          for (;; ++it) {
-            s = sums_at(h);
-            const double rho_h = mi * std::pow(s_.hfact / h, 3);
-            const double f = s.rho - rho_h;
-            const double df = s.drho_dh + 3.0 * rho_h / h;
-            if (f < 0) lo = std::max(lo, h); else hi_b = std::min(hi_b, h);
-            // Newton's step if it stays in the bracket.  Not bracketed yet (the first steps
-            // from a poor guess), also the fixed-point step h = hfact (m/rho(h))^(1/3) within a
-            // factor 4, whichever goes further (from h 100x too small Newton alone grows h by
-            // only 4/3 per step); bracketed and Newton outside it, bisection.
-            const bool bracketed = std::isfinite(hi_b) && lo > 0;
-            const double h_fp = s.rho > 0 ? s_.hfact * std::cbrt(mi / s.rho) : 4.0 * h;
-            double h_new = df > 0 ? h - f / df : -1.0;
-            const bool newton_in = h_new > lo && h_new < hi_b;
-            if (!bracketed) {
-              const double fp = f < 0 ? std::min(4.0 * h, std::max(1.26 * h, h_fp))
-                                      : std::max(0.25 * h, std::min(0.79 * h, h_fp));
-              if (!newton_in) h_new = fp;
-              else h_new = f < 0 ? std::max(h_new, std::min(4.0 * h, h_fp)) : std::min(h_new, std::max(0.25 * h, h_fp));
-            } else if (!newton_in) {
-              bisected = bisected || it >= 1;
-              h_new = 0.5 * (lo + hi_b);
-            }
-            done = std::abs(h_new - h) < s_.h_tolerance * h ||
-                   (std::isfinite(hi_b) && hi_b - lo < s_.h_tolerance * h);
-            if (done || it + 1 >= max_evals) break;
-            h = h_new;
-          }
-          total_iter += it + 1;
-          max_iter = std::max(max_iter, it + 1);
-          if (bisected) ++total_bisect;
-          if (!done) {
+          auto rho_at = [&](double h) {
+            cover(h);
+            s = sums_fn(polys_, near, vi, h);
+            return RhoAtH{s.rho, s.drho_dh};
+          };
+          // A particle not converged after h_max_iterations evaluations is counted in
+          // DensityStats.
+          const HSolution sol = solve_h(rho_at, mi, p.h[i] > 0 ? p.h[i] : 0.1, solve_params);
+          total_iter += sol.evaluations;
+          max_iter = std::max(max_iter, sol.evaluations);
+          if (sol.bisected) ++total_bisect;
+          if (!sol.converged) {
             ++total_unconv;
             my_unconverged.push_back(i);
           }
 
-          const double hinv = 1.0 / h;
-          const double rho = s.rho, drho_dh = s.drho_dh, dphidh = s.dphidh, divv = s.divv;
+          const double h = sol.h, hinv = 1.0 / h;
+          const double rho = sol.rho, dphidh = s.dphidh, divv = s.divv;
           const Vec3 curl = s.curl;
           const int nn = s.n;
-          const double omega = 1.0 + h / (3.0 * rho) * drho_dh;
+          const double omega = sol.omega;
           const double old_divv = p.divv[i];
           p.h[i] = h;
           p.rho[i] = rho;
@@ -631,7 +600,7 @@ DensityStats Hydro::density(Particles& p, Octree& tree, double dt_prev, const Ac
       }
     }
   }
-  if (range.whole(p.size()) && !tree.partial()) tree.refit(p, zeta);
+  if (range.whole(p.size()) && !tree.partial()) tree.refit(p, support);
   cache.ready = cache_on_;
   DensityStats st;
   st.iterations = total_iter;
@@ -656,7 +625,7 @@ using hydro_detail::ForceRecord;
 
 
 HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, WorkRange range) const {
-  const double zeta = kernel_.support();
+  const double support = kernel_.support();
   const Box& box = tree.box();
   const std::vector<int>& groups = tree.groups();
   const bool evolve_u = eos_.evolves_u();
@@ -709,10 +678,10 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
     for (auto& c : lane_cand) c.reserve(2048);
     CandidateBlock block;
     PairList pl;
-    std::vector<double> support2;  // (zeta h_j)^2 of each candidate
+    std::vector<double> support2;  // (support h_j)^2 of each candidate
     std::vector<int> keep;
     Vec3 lane_lo[kBatch], lane_hi[kBatch];  // each lane's group box
-    double lane_r2[kBatch];                 // and its largest (zeta h_i)^2
+    double lane_r2[kBatch];                 // and its largest (support h_i)^2
 #pragma omp for schedule(dynamic)
     for (int bi = 0; bi < nbatches; ++bi) {
       // kBatch consecutive groups, their candidates from one walk (as in density())
@@ -728,8 +697,8 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
         double group_r = 0.0, group_r2 = 0.0;
         for (int i = group.begin; i < group.begin + group.count; ++i)
           if (!act || act->active[i]) {
-            group_r = std::max(group_r, zeta * p.h[i]);
-            group_r2 = std::max(group_r2, zeta * zeta * h[i] * h[i]);  // as ri2max below
+            group_r = std::max(group_r, support * p.h[i]);
+            group_r2 = std::max(group_r2, support * support * h[i] * h[i]);  // as ri2max below
           }
         if (group_r == 0.0) continue;  // no active particle with an h in this group
         Vec3 gmin = group.bmin, gmax = group.bmax;
@@ -765,9 +734,9 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
         }
         block.fill(all, p);
         support2.resize(all.size() + kPad);
-        for (std::size_t k = 0; k < all.size(); ++k) support2[k] = zeta * zeta * h[all[k]] * h[all[k]];
+        for (std::size_t k = 0; k < all.size(); ++k) support2[k] = support * support * h[all[k]] * h[all[k]];
         std::fill(support2.begin() + all.size(), support2.end(), 0.0);  // padding: no support
-        if (!box.periodic) {  // only what can be within zeta max(h_i, h_j) of the group's box
+        if (!box.periodic) {  // only what can be within support max(h_i, h_j) of the group's box
           keep.resize(all.size() + kPad);
           block.compact(keep.data(), box_select(block, support2.data(), lane_lo[l], lane_hi[l], lane_r2[l], keep.data()),
                         support2.data());
@@ -778,9 +747,9 @@ HaloNeeds Hydro::forces(Particles& p, const Octree& tree, const ActiveSet* act, 
         for (int i = group.begin; i < group.begin + group.count; ++i) {
           if (act && !act->active[i]) continue;
           const ForceRecord& a = rec[i];
-          const double ri2max = zeta * zeta * h[i] * h[i];
+          const double ri2max = support * support * h[i] * h[i];
           const Vec3 xi = pos[i];
-          // The neighbours: r < zeta max(h_i, h_j), not i itself.
+          // The neighbours: r < support max(h_i, h_j), not i itself.
           const int m = select_pairs(block, support2.data(), xi, image_of, ri2max, i, pl.k.data());
           pl.n = m;
           for (int t = 0; t < m; ++t) {
