@@ -13,7 +13,7 @@ inline void atomic_min(int* a, int v) {
 }
 }  // namespace
 
-std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double zeta, const unsigned char* source,
+std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double support, const unsigned char* source,
                                const int* bin, int levels, int* cap, const WorkRange& range) {
   const std::vector<int>& groups = tree.groups();
   const std::vector<TreeNode>& nodes = tree.nodes();
@@ -32,7 +32,7 @@ std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double ze
       double radius = 0.0;
       for (int i = grp.begin; i < grp.begin + grp.count; ++i) {
         if (!source[i]) continue;
-        radius = std::max(radius, zeta * p.h[i]);
+        radius = std::max(radius, support * p.h[i]);
         for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p.pos[i][k]), hi[k] = std::max(hi[k], p.pos[i][k]);
       }
       if (radius == 0.0) continue;
@@ -50,13 +50,13 @@ std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double ze
       if (longer.empty()) continue;
       for (int i = grp.begin; i < grp.begin + grp.count; ++i) {
         if (!source[i]) continue;
-        const double ri2 = zeta * zeta * p.h[i] * p.h[i];  // (as the force loop's pairs)
+        const double ri2 = support * support * p.h[i] * p.h[i];  // (as the force loop's pairs)
         const int limit = bin[i] + levels;
         for (const int j : longer) {
           if (bin[j] <= limit || j == i) continue;
           const Vec3 dx = box.separation(p.pos[i], p.pos[j]);
           const double r2 = dot(dx, dx);
-          if (r2 < std::max(ri2, zeta * zeta * p.h[j] * p.h[j])) atomic_min(&cap[j], limit);
+          if (r2 < std::max(ri2, support * support * p.h[j] * p.h[j])) atomic_min(&cap[j], limit);
         }
       }
     }

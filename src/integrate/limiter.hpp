@@ -1,6 +1,6 @@
 // The time-step limiter of block steps, applied to the new steps (Saitoh & Makino 2009,
 // ApJ 697, L99; as SWIFT's timestep_limiter, Schaller et al. 2024, sec. 6.3): neighbours
-// (r < zeta max(h_i, h_j)) keep their steps within 2^levels of each other.
+// (r < support max(h_i, h_j)) keep their steps within 2^levels of each other.
 //
 // One sweep walks the neighbours j of every `source` particle i (one that has just been
 // given a new bin) and lowers cap[j] to bin[i] + levels by atomic minimum (the result is
@@ -23,7 +23,7 @@ namespace emden {
 // Returns the absent leaves (a distributed tree) that the walks met, sorted, once each:
 // the caller fetches them and sweeps again (the minima are idempotent).  Only the groups
 // of `range` are walked.  bin: every held particle's bin; cap: every held particle's cap.
-std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double zeta, const unsigned char* source,
+std::vector<int> limiter_sweep(const Particles& p, const Octree& tree, double support, const unsigned char* source,
                                const int* bin, int levels, int* cap, const WorkRange& range);
 
 }  // namespace emden

@@ -209,8 +209,8 @@ void Simulation::check_initial_state() const {
 }
 
 void Simulation::check_neighbour_number() const {
-  // h = hfact (m/rho)^(1/3) puts (4 pi / 3) (zeta hfact)^3 neighbours inside the kernel
-  // support zeta h; with fewer particles than that h grows without bound.
+  // h = hfact (m/rho)^(1/3) puts (4 pi / 3) (s hfact)^3 neighbours inside the kernel
+  // support s h (s: the kernel's support ratio); with fewer particles h grows without bound.
   const double z = kernel_.support() * hydro_settings_.hfact;
   const double n_neigh = 4.0 * M_PI / 3.0 * z * z * z;
   if (static_cast<double>(domain_.global_count()) < n_neigh + 1.0) {

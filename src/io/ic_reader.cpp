@@ -191,11 +191,11 @@ InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_uni
     if (h5::has_link(g, "SmoothingLength")) {
       std::vector<double> hsml;
       read_col(g, "PartType0", "SmoothingLength", n, H5T_NATIVE_DOUBLE, hsml, rows);
-      double zeta = 0;
+      double support = 0;
       if (has_header && h5::has_attr(hdr, "KernelSupportRatio"))
-        zeta = h5::read_attr_double(hdr, "KernelSupportRatio");
-      if (zeta > 0 && std::isfinite(zeta))
-        for (std::size_t i = 0; i < count; ++i) p.h[i] = hsml[i] / zeta;
+        support = h5::read_attr_double(hdr, "KernelSupportRatio");
+      if (support > 0 && std::isfinite(support))
+        for (std::size_t i = 0; i < count; ++i) p.h[i] = hsml[i] / support;
     }
     // Datasets of other codes' (and emden's) snapshots that the run recomputes: not kept, but
     // a non-finite value there says the file is broken (InitialConditions::unread_defect).

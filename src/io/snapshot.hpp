@@ -5,7 +5,7 @@
 //                gas in slot 0; N = Total + 2^32 HighWord), MassTable (6 x 0.0),
 //                NumFilesPerSnapshot = 1, BoxSize, Dimension = 3, Redshift = 0, Omega0 = 0,
 //                OmegaLambda = 0, HubbleParam = 1, Flag_DoublePrecision = 1,
-//                Kernel (string), KernelSupportRatio (zeta = support radius / h),
+//                Kernel (string), KernelSupportRatio (support radius / h),
 //                BoxMin, BoxMax (3 doubles each, periodic boxes only)
 //                Flag_Entropy_ICs = 0 (u, not entropy: SWIFT requires the attribute)
 //   /Units       UnitLength_in_cm, UnitMass_in_g, UnitVelocity_in_cm_per_s, UnitTime_in_s,
@@ -22,7 +22,7 @@
 //                UnitVelocity_in_cm_per_s (the same values as Header and Units).
 //   /Code        Version, GitRevision, Compiler, BuildFlags
 //   /PartType0   Coordinates, Velocities, Masses, ParticleIDs (uint64), InternalEnergy,
-//                Density, SmoothingLength (= zeta h), Pressure, Acceleration, and with
+//                Density, SmoothingLength (= support ratio times h), Pressure, Acceleration, and with
 //                gravity Potential and GravityAcceleration; each with attributes
 //                Description, Units and GADGET-4's a_scaling, h_scaling, length_scaling,
 //                mass_scaling, velocity_scaling, to_cgs, and the OWLS/GADGET-3 unit
@@ -62,7 +62,7 @@ struct RunUnits {
 struct SnapshotMeta {
   double time = 0;
   std::string kernel_name;     // e.g. "cubic"
-  double kernel_support = 2;   // ratio support radius / h (zeta)
+  double kernel_support = 2;   // ratio support radius / h
   Box box;                     // BoxSize = box.hi.x - box.lo.x if periodic, else 0
   RunUnits units;
   bool gravity = false;        // write Potential and GravityAcceleration

@@ -156,9 +156,9 @@ TEST_P(Distributed, MigrationKeepsEveryParticleOnceInTheOrderOfOneProcess) {
 
 TEST_P(Distributed, HaloHoldsEveryNeighbourOfOneProcess) {
   // After the density loop's passes (fetching what its walks met), every neighbour a
-  // particle has among all N particles (|x_i - x_j| < zeta h_i, by brute force) is held on
-  // its rank (own or halo), and after the force loop's passes every neighbour of the
-  // symmetric criterion (zeta max(h_i, h_j)).
+  // particle has among all N particles (|x_i - x_j| < s h_i, s the support ratio, by brute
+  // force) is held on its rank (own or halo), and after the force loop's passes every neighbour of the
+  // symmetric criterion (s max(h_i, h_j)).
   const Comm world = Comm::world();
   Physics ph;
   const Hydro hydro(ph.kernel, ph.eos, ph.hs);
@@ -192,7 +192,7 @@ TEST_P(Distributed, HaloHoldsEveryNeighbourOfOneProcess) {
     again.only_groups = mask.data();
     st = hydro.density(p, d.tree(), 0.0, nullptr, again);
   }
-  // the density loop's neighbours (|x_i - x_j| < zeta h_i) are all held
+  // the density loop's neighbours (|x_i - x_j| < s h_i) are all held
   const std::size_t F = d.global_first();
   const double z = ph.kernel.support();
   auto neighbours = [&](const Particles& q, std::size_t i, const Vec3& x, double hi, bool symmetric) {
@@ -209,7 +209,7 @@ TEST_P(Distributed, HaloHoldsEveryNeighbourOfOneProcess) {
     ASSERT_EQ(neighbours(rp, F + i, p.pos[i], p.h[i], false), neighbours(p, i, p.pos[i], p.h[i], false))
         << "particle " << p.id[i];
   }
-  // the force loop's (|x_i - x_j| < zeta max(h_i, h_j)) after its passes: the supports
+  // the force loop's (|x_i - x_j| < s max(h_i, h_j)) after its passes: the supports
   // grew with the new h, and its walks fetch what they meet
   d.update_halo({Field::h, Field::rho, Field::omega, Field::pressure, Field::cs, Field::divv, Field::curlv,
                  Field::zeta, Field::u, Field::alpha});
