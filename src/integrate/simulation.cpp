@@ -930,11 +930,12 @@ int Simulation::run() {
       ++steps_this_run;
     }
 
-    if (synchronised && (energy_dt <= 0 || time_ >= next_energy_ - kTimeEps * t_scale)) {
+    const bool at_end = time_ >= t_end_ - kTimeEps * t_scale;
+    // (a row at time.end too, where output.energy_interval does not divide it)
+    if (synchronised && (energy_dt <= 0 || at_end || time_ >= next_energy_ - kTimeEps * t_scale)) {
       write_energy_row();
       if (energy_dt > 0) next_energy_ = next_multiple(time_, energy_dt, t_end_, 1e-9);
     }
-    const bool at_end = time_ >= t_end_ - kTimeEps * t_scale;
     if (synchronised && (time_ >= next_snapshot_ - kTimeEps * t_scale || at_end)) {
       write_snapshot_numbered();
       next_snapshot_ = snap_dt > 0 ? next_multiple(time_, snap_dt, t_end_, 1e-9) : t_end_;
