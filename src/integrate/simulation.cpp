@@ -480,6 +480,14 @@ void Simulation::write_checkpoint() {
                {"next_energy", next_energy_}, {"e_tot0", e_tot0_}, {"e_rel_max", e_rel_max_}, {"e_lost", e_lost_}};
   st.counters = {{"snapshot_index", snapshot_index_}, {"checkpoint_index", checkpoint_index_ + 1},
                  {"particle_updates", particle_updates_}};
+  // (the run's totals for summary.json: its processes' wall time, the h statistics)
+  st.clocks["wall_s"] = wall_before_ + seconds_since(life_start_);
+  st.clocks["h_neighbours_sum"] = neighbours_sum_;
+  st.counters["runs"] = runs_before_ + 1;
+  st.counters["h_iterations"] = h_iterations_;
+  st.counters["h_bisections"] = h_bisections_;
+  st.counters["h_density_calls"] = density_calls_;
+  st.counters["h_density_solved"] = density_solved_;
   if (individual_) {
     // The integer time line and the tree the run has (rebuilt from the stored keys).
     const Octree& tree = domain_.tree();
@@ -572,6 +580,14 @@ void Simulation::restart(const std::string& file) {
   snapshot_index_ = counter("snapshot_index");
   checkpoint_index_ = counter("checkpoint_index");
   particle_updates_ = counter("particle_updates");
+  auto saved = [&](const char* k) { return st.counters.count(k) ? st.counters.at(k) : 0; };  // (older files: 0)
+  wall_before_ = st.clocks.count("wall_s") ? st.clocks.at("wall_s") : 0.0;
+  neighbours_sum_ = st.clocks.count("h_neighbours_sum") ? st.clocks.at("h_neighbours_sum") : 0.0;
+  runs_before_ = saved("runs");
+  h_iterations_ = saved("h_iterations");
+  h_bisections_ = saved("h_bisections");
+  density_calls_ = saved("h_density_calls");
+  density_solved_ = saved("h_density_solved");
   check_neighbour_number();
 
   const double t_scale = std::max(std::abs(t_end_), 1e-300);
@@ -658,7 +674,7 @@ void Simulation::write_energy_row() {
   on_root(domain_.comm(), [&] { energy_log_.write_line(out.str()); });
 }
 
-void Simulation::write_summary(double wall_s) const {
+void Simulation::write_summary() const {
   const Energies e = energies();  // (collective: before rank 0 alone writes)
   struct rusage ru;
   getrusage(RUSAGE_SELF, &ru);
@@ -675,10 +691,11 @@ void Simulation::write_summary(double wall_s) const {
   const Comm& c = domain_.comm();
   const double sent[5] = {c.sent_bytes(Comm::kHalo), c.sent_bytes(Comm::kTree), c.sent_bytes(Comm::kMigration),
                           c.sent_bytes(Comm::kResults), c.sent_bytes(Comm::kGravity)};
-  on_root(domain_.comm(), [&] { write_summary_file(wall_s, e, sent); });
+  on_root(domain_.comm(), [&] { write_summary_file(e, sent); });
 }
 
-void Simulation::write_summary_file(double wall_s, const Energies& e, const double sent[5]) const {
+void Simulation::write_summary_file(const Energies& e, const double sent[5]) const {
+  const double wall_this = seconds_since(life_start_), wall_steps = seconds_since(wall_start_);
   const fs::path path = fs::path(out_dir_) / "summary.json";
   const fs::path tmp = path.string() + ".tmp";
   // A measured number to 10 significant digits, as this file has always given them (a whole
@@ -697,9 +714,11 @@ void Simulation::write_summary_file(double wall_s, const Energies& e, const doub
   j["steps"] = step_;
   j["time"] = num(time_);
   j["particles"] = domain_.global_count();
-  j["wall_s"] = num(wall_s);
+  j["wall_s"] = num(wall_before_ + wall_this);
+  j["wall_s_this_run"] = num(wall_this);
+  j["runs"] = runs_before_ + 1;
   j["particle_updates"] = particle_updates_;
-  j["updates_per_second"] = num(wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0);
+  j["updates_per_second"] = num(wall_steps > 0 ? (particle_updates_ - updates_at_start_) / wall_steps : 0.0);
   j["threads"] = omp_get_max_threads();
   j["ranks"] = domain_.comm().size();
   j["exchange_bytes_received"] = num(domain_.bytes_received());
@@ -766,10 +785,12 @@ void Simulation::progress_line(bool final_line) {
 }
 
 void Simulation::print_end_summary(double wall_s) const {
+  // (wall: this process, set-up and relaxation included, as the phases; the rate: its steps)
   const double rate = wall_s > 0 ? (particle_updates_ - updates_at_start_) / wall_s : 0.0;
   std::fprintf(stderr,
-               "emden: finished t = %.6g: %lld steps, wall %.1f s, %.3g particle updates/s, max |dE/E| = %.2e\n",
-               time_, static_cast<long long>(step_), wall_s, rate, e_rel_max_);
+               "emden: finished t = %.6g: %lld steps, wall %.1f s (steps %.1f s), %.3g particle updates/s, max |dE/E| = "
+               "%.2e\n",
+               time_, static_cast<long long>(step_), seconds_since(life_start_), wall_s, rate, e_rel_max_);
   std::fprintf(stderr,
                "emden: %s holds snapshot_0000..%04lld.hdf5 (with .xmf), energy.txt, summary.json, newest "
                "restart_%04lld.hdf5\n",
@@ -949,7 +970,7 @@ int Simulation::run() {
     // (the ranks agree on a signal, so that all stop at the same step)
     if (const int sig = static_cast<int>(domain_.comm().max(pending_signal()))) {
       if (last_checkpoint_step_ != step_) write_checkpoint();
-      write_summary(seconds_since(wall_start_));
+      write_summary();
       on_root(domain_.comm(), [&] { energy_log_.close(); });
       const std::string ck = numbered(out_dir_, "restart", checkpoint_index_ - 1);
       std::fprintf(stderr,
@@ -961,10 +982,9 @@ int Simulation::run() {
   }
   if (last_checkpoint_step_ != step_) write_checkpoint();
   progress_line(true);
-  const double wall = seconds_since(wall_start_);
-  write_summary(wall);
+  write_summary();
   on_root(domain_.comm(), [&] { energy_log_.close(); });
-  print_end_summary(wall);
+  print_end_summary(seconds_since(wall_start_));
   return 0;
 }
 

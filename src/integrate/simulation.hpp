@@ -117,8 +117,10 @@ class Simulation {
   void write_snapshot_numbered();
   void write_checkpoint();
   void write_energy_row();
-  void write_summary(double wall_s) const;
-  void write_summary_file(double wall_s, const Energies& e, const double sent[5]) const;  // rank 0's part
+  // summary.json: totals over the run and its restarts (wall_s, steps, particle_updates,
+  // the h statistics), this process's wall_s_this_run and updates_per_second.
+  void write_summary() const;
+  void write_summary_file(const Energies& e, const double sent[5]) const;  // rank 0's part
   void progress_line(bool final_line);
   void check_finite() const;
   [[noreturn]] void throw_negative_u(const std::vector<std::size_t>& neg) const;
@@ -182,6 +184,11 @@ class Simulation {
 
   // timing
   std::chrono::steady_clock::time_point wall_start_, last_progress_;
+  // This process's start (its wall time includes the set-up and any relaxation), and what
+  // the run's earlier processes took (restart files carry it).
+  std::chrono::steady_clock::time_point life_start_ = std::chrono::steady_clock::now();
+  double wall_before_ = 0.0;
+  std::int64_t runs_before_ = 0;
   double sim_t_start_ = 0.0;
   std::int64_t updates_at_start_ = 0;
   // density-solver diagnostics for summary.json

@@ -398,7 +398,8 @@ TEST_F(CLI, SummaryJsonParsesWithItsKeysInOrder) {
   ASSERT_NO_THROW(j = nlohmann::ordered_json::parse(text)) << text;
   ASSERT_TRUE(j.is_object()) << text;
   const std::vector<std::string> keys = {
-      "steps", "time", "particles", "wall_s", "particle_updates", "updates_per_second", "threads", "ranks",
+      "steps", "time", "particles", "wall_s", "wall_s_this_run", "runs", "particle_updates", "updates_per_second",
+      "threads", "ranks",
       "exchange_bytes_received", "file_writers", "peak_rss_bytes_per_rank", "rss_bytes_at_end_per_rank",
       "rebalances", "halo_bytes_sent", "tree_bytes_sent", "gravity_bytes_sent", "migration_bytes_sent",
       "gathered_bytes_sent", "h_iterations_per_particle", "h_bisections", "mean_neighbours", "individual_steps",

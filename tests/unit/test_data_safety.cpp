@@ -3,6 +3,7 @@
 // write failures that fail the run cleanly, and signals before the first step.
 #include <fcntl.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <hdf5.h>
 #include <signal.h>
 #include <sys/file.h>
@@ -338,6 +339,11 @@ TEST_F(DataSafety, ARestartRecognisesItsRunWithoutTheLock) {
   ASSERT_EQ(r.status, 0) << r.err;
   for (const char* f : {"a/snapshot_0000.hdf5", "a/snapshot_0001.hdf5", "a/snapshot_0002.hdf5", "a/snapshot_0004.hdf5"})
     EXPECT_TRUE(fs::exists(path(f))) << f;
+  // summary.json: the run's totals over both processes, and this process's own wall time.
+  const nlohmann::json sum = nlohmann::json::parse(slurp(path("a/summary.json")));
+  EXPECT_EQ(sum["runs"], 2);
+  EXPECT_GT(sum["wall_s"].get<double>(), sum["wall_s_this_run"].get<double>());
+  EXPECT_GT(sum["h_iterations_per_particle"].get<double>(), 0.0);
   const std::string energy_after = slurp(path("a/energy.txt"));
   EXPECT_EQ(energy_after.compare(0, energy_before.size() / 2, energy_before, 0, energy_before.size() / 2), 0)
       << "the earlier energy rows are kept";
