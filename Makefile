@@ -10,7 +10,7 @@ PKGS     := hdf5-serial gsl fftw3 eigen3 tomlplusplus
 
 DEB_PACKAGES := g++ make pkg-config libopenmpi-dev openmpi-bin libhdf5-dev libhdf5-openmpi-dev libgsl-dev libfftw3-dev libeigen3-dev \
                 libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libgtest-dev python3-numpy python3-h5py python3-scipy \
-                python3-matplotlib python3-yt paraview python3-paraview ffmpeg \
+                python3-matplotlib python3-yt paraview python3-paraview xvfb ffmpeg \
                 python3-sphinx python3-myst-parser furo
 
 GIT_REV  := $(shell git rev-parse --short HEAD 2>/dev/null || echo unknown)$(shell git diff --quiet HEAD -- src 2>/dev/null || echo -modified)

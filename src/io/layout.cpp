@@ -232,10 +232,24 @@ void write_layout(hid_t file, const Particles& p, const SnapshotMeta& meta, bool
       write_field_attrs(d, f, u);
     });
   }
+  if (meta.xdmf) {
+    // 0..N-1, this writer's rows: the XDMF Polyvertex connectivity (xdmf.hpp).
+    h5::Id g = h5::create_group(file, "Xdmf");
+    const auto [r0, r1] = own_rows(n, w);
+    if (n < (std::size_t{1} << 32)) {
+      std::vector<std::uint32_t> idx(r1 - r0);
+      for (std::size_t i = r0; i < r1; ++i) idx[i - r0] = static_cast<std::uint32_t>(i);
+      h5::write_rows(g, "Connectivity", H5T_STD_U32LE, H5T_NATIVE_UINT32, idx.data(), {n}, w);
+    } else {
+      std::vector<std::uint64_t> idx(r1 - r0);
+      for (std::size_t i = r0; i < r1; ++i) idx[i - r0] = i;
+      h5::write_rows(g, "Connectivity", H5T_STD_U64LE, H5T_NATIVE_UINT64, idx.data(), {n}, w);
+    }
+  }
 }
 
 double snapshot_data_bytes(const Particles& p, const SnapshotMeta& meta, const h5::Writers& w) {
-  double bytes_per_row = 0;
+  double bytes_per_row = meta.xdmf ? 8.0 : 0.0;
   for (const FieldInfo& f : kFields)
     if (in_snapshot(f, meta)) bytes_per_row += 8.0 * f.components;  // (every snapshot field is 8-byte)
   return static_cast<double>(total_rows(p, w)) * bytes_per_row;

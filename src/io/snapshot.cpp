@@ -20,9 +20,11 @@ void write_snapshot(const std::string& path, const Particles& p, const SnapshotM
   } catch (const std::exception& e) {
     throw std::runtime_error(path + ": cannot write snapshot: " + e.what());
   }
-  write_atomically(path, "snapshot", [&](hid_t f) { write_layout(f, p, meta, /*extras=*/true, w); }, w,
-                   snapshot_data_bytes(p, meta, w));
-  if (!meta.initial_conditions && is_run_snapshot_name(path)) {
+  SnapshotMeta m = meta;
+  m.xdmf = !meta.initial_conditions && is_run_snapshot_name(path);
+  write_atomically(path, "snapshot", [&](hid_t f) { write_layout(f, p, m, /*extras=*/true, w); }, w,
+                   snapshot_data_bytes(p, m, w));
+  if (m.xdmf) {
     std::string err;
     if (w.root()) {
       try {

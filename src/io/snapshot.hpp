@@ -36,7 +36,8 @@
 // reads the file back as open boundaries at the original positions.
 // The PartType0 datasets are the registry's fields flagged kSnapshot (sph/particles.hpp),
 // with their names, units and descriptions; io/layout.hpp writes them.
-// A run's snapshots named snapshot_NNNN.hdf5 get an XDMF file beside them (io/xdmf.hpp).
+// A run's snapshots named snapshot_NNNN.hdf5 get an XDMF file beside them (io/xdmf.hpp),
+// and the snapshot an /Xdmf/Connectivity dataset (0..N-1) for its Polyvertex topology.
 // Restart files (io/restart.hpp) add /Restart; initial-condition files are read by
 // io/ic_reader.hpp.  Every file is written atomically (io/atomic_write.hpp).
 // The MPI build's ranks write snapshots and restart files together (parallel HDF5,
@@ -70,6 +71,10 @@ struct SnapshotMeta {
   // An initial-condition file for other codes (`emden ic`): open boundaries are written
   // shifted into a box (see above), and no XDMF file is written.
   bool initial_conditions = false;
+  // A run's snapshot with an XDMF file beside it: /Xdmf/Connectivity holds 0..N-1 (uint32,
+  // uint64 from 2^32 particles), the Polyvertex topology ParaView's Xdmf3 readers need to
+  // make every particle a cell.  Set by write_snapshot.
+  bool xdmf = false;
 };
 
 // The run's code units in cgs from units.length_cm, units.mass_g and units.time_s (0: the

@@ -118,8 +118,11 @@ std::string grid_text(const std::string& hdf5_name, std::size_t n, double time, 
   const std::string i1 = indent, i2 = indent + "  ", i3 = indent + "    ";
   o << i1 << "<Grid Name=\"" << file << "\" GridType=\"Uniform\">\n";
   o << i2 << "<Time Value=\"" << fmt_double(time) << "\"/>\n";
-  o << i2 << "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << N
-    << "\" NodesPerElement=\"1\"/>\n";
+  // (the connectivity 0..N-1 is what makes each particle a cell for ParaView's Xdmf3 readers)
+  o << i2 << "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << N << "\" NodesPerElement=\"1\">\n";
+  o << i3 << "<DataItem Dimensions=\"" << N << "\" NumberType=\"UInt\" Precision=\""
+    << (n < (std::size_t{1} << 32) ? 4 : 8) << "\" Format=\"HDF\">" << file << ":/Xdmf/Connectivity</DataItem>\n";
+  o << i2 << "</Topology>\n";
   o << i2 << "<Geometry GeometryType=\"XYZ\">\n";
   o << i3 << "<DataItem Dimensions=\"" << N << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">"
     << file << ":/PartType0/Coordinates</DataItem>\n";

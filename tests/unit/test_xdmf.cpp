@@ -341,6 +341,9 @@ TEST(Xdmf, SnapshotFilesAndSeriesAreStrictXdmfPointingAtTheData) {
 
 // ParaView itself (Debian's paraview + python3-paraview: pvpython).  Skipped with a reason
 // where it is not installed.
+// ParaView's three XDMF readers (Xdmf3ReaderS, its default Xdmf3ReaderT, the older
+// XDMFReader) on one snapshot and on the series: every particle a point and a cell (the
+// Polyvertex connectivity), the fields and the times.
 TEST(Xdmf, ParaViewOpensTheSeries) {
   if (std::system("command -v pvpython > /dev/null 2>&1") != 0)
     GTEST_SKIP() << "pvpython not installed (Debian packages paraview, python3-paraview): "
@@ -356,37 +359,52 @@ TEST(Xdmf, ParaViewOpensTheSeries) {
   {
     std::ofstream s(script);
     s << "from paraview.simple import *\n"
-         "r = OpenDataFile(r'" << tmp.file("snapshots.xmf") << "')\n"
-         "times = list(r.TimestepValues)\n"
-         "with open(r'" << out << "', 'w') as f:\n"
-         "    f.write('times %d\\n' % len(times))\n"
+         "def lines(reader, name, path, f):\n"
+         "    r = reader(FileNames=[path]) if name == 'XDMFReader' else reader(FileName=[path])\n"
+         "    times = list(r.TimestepValues) or [0.0]\n"
+         "    f.write('%s %s times %d\\n' % (name, path.split('/')[-1], len(times)))\n"
          "    for t in times:\n"
          "        r.UpdatePipeline(t)\n"
          "        d = servermanager.Fetch(r)\n"
-         "        if d.IsA('vtkMultiBlockDataSet'):\n"
+         "        while d.IsA('vtkMultiBlockDataSet'):\n"
          "            d = d.GetBlock(0)\n"
          "        rho = d.GetPointData().GetArray('Density').GetRange()\n"
          "        vel = d.GetPointData().GetArray('Velocities').GetNumberOfComponents()\n"
-         "        f.write('%g %d %.17g %.17g %d\\n' % (t, d.GetNumberOfPoints(), rho[0], rho[1], vel))\n";
+         "        f.write('%g %d %d %.17g %.17g %d\\n' % (t, d.GetNumberOfPoints(), d.GetNumberOfCells(), rho[0], rho[1], vel))\n"
+         "with open(r'" << out << "', 'w') as f:\n"
+         "    for name in ('Xdmf3ReaderS', 'Xdmf3ReaderT', 'XDMFReader'):\n"
+         "        lines(globals()[name], name, r'" << tmp.file("snapshots.xmf") << "', f)\n"
+         "        lines(globals()[name], name, r'" << tmp.file("snapshot_0001.xmf") << "', f)\n";
   }
   const std::string cmd = "cd '" + tmp.str() + "' && timeout 120 pvpython --force-offscreen-rendering '" +
                           script + "' > pv.log 2>&1";
   const int rc = std::system(cmd.c_str());
   ASSERT_EQ(rc, 0) << "pvpython failed:\n" << slurp(tmp.file("pv.log"));
   std::istringstream in(slurp(out));
-  std::string word;
-  int nt = 0;
-  in >> word >> nt;
-  ASSERT_EQ(nt, 2) << slurp(out);
-  for (int k = 0; k < 2; ++k) {
-    double t = -1, lo = 0, hi = 0;
-    long long np = 0;
-    int ncomp = 0;
-    in >> t >> np >> lo >> hi >> ncomp;
-    EXPECT_EQ(t, k * 0.5);
-    EXPECT_EQ(np, static_cast<long long>(n));
-    EXPECT_EQ(lo, 1.0 * (k + 1));
-    EXPECT_EQ(hi, static_cast<double>(n) * (k + 1));
-    EXPECT_EQ(ncomp, 3);
+  for (const char* reader : {"Xdmf3ReaderS", "Xdmf3ReaderT", "XDMFReader"}) {
+    for (const char* file : {"snapshots.xmf", "snapshot_0001.xmf"}) {
+      const bool series = std::string(file) == "snapshots.xmf";
+      std::string name, fname, word;
+      int nt = 0;
+      in >> name >> fname >> word >> nt;
+      EXPECT_EQ(name, reader);
+      EXPECT_EQ(fname, file);
+      ASSERT_EQ(nt, series ? 2 : 1) << reader << " " << file << "\n" << slurp(out);
+      for (int k = 0; k < nt; ++k) {
+        const int snap = series ? k : 1;
+        double t = -1, lo = 0, hi = 0;
+        long long np = 0, nc = 0;
+        int ncomp = 0;
+        in >> t >> np >> nc >> lo >> hi >> ncomp;
+        if (series) {
+          EXPECT_EQ(t, snap * 0.5) << reader;
+        }
+        EXPECT_EQ(np, static_cast<long long>(n)) << reader << " " << file;
+        EXPECT_EQ(nc, static_cast<long long>(n)) << reader << " " << file << ": every particle a cell";
+        EXPECT_EQ(lo, 1.0 * (snap + 1)) << reader;
+        EXPECT_EQ(hi, static_cast<double>(n) * (snap + 1)) << reader;
+        EXPECT_EQ(ncomp, 3) << reader;
+      }
+    }
   }
 }
