@@ -515,12 +515,14 @@ void Simulation::write_checkpoint() {
   });
   ++checkpoint_index_;
   last_checkpoint_step_ = step_;
+  last_checkpoint_wall_ = Clock::now();
 }
 
 const std::vector<std::string>& Simulation::restart_changeable_keys() {
   static const std::vector<std::string> keys = {
       "time.end", "time.max_steps", "output.dir", "output.snapshot_interval", "output.checkpoint_interval",
-      "output.energy_interval", "output.progress_interval", "output.overwrite", "run.threads", "ic.file"};
+      "output.energy_interval", "output.progress_interval", "output.overwrite", "output.checkpoint_wall_interval",
+      "run.threads", "ic.file"};
   return keys;
 }
 
@@ -925,6 +927,8 @@ int Simulation::run() {
   const double energy_dt = params_.get_double("output.energy_interval");
   const double dt_min = params_.get_double("time.dt_min");
   const std::int64_t max_steps = params_.get_int("time.max_steps");
+  const double ckpt_wall = params_.get_double("output.checkpoint_wall_interval");
+  last_checkpoint_wall_ = Clock::now();
   const bool fresh = restart_file_.empty();
 
   open_energy_file(!fresh);
@@ -965,6 +969,13 @@ int Simulation::run() {
       // Advance the clock first: the file must hold the next checkpoint time, not its own.
       next_checkpoint_ = next_multiple(time_, ckpt_dt, t_end_, 1e-9);
       write_checkpoint();
+    }
+    // A restart file every output.checkpoint_wall_interval of wall time, at the end of any
+    // step (the restart file holds the time line, as a signal's does); a checkpoint changes
+    // nothing of the run.  (The ranks' clocks differ: rank 0's decides, for all.)
+    if (ckpt_wall > 0 && last_checkpoint_step_ != step_) {
+      const std::int64_t due = domain_.comm().root() && seconds_since(last_checkpoint_wall_) >= ckpt_wall ? 1 : 0;
+      if (domain_.comm().max(due)) write_checkpoint();
     }
     progress_line(false);
     // (the ranks agree on a signal, so that all stop at the same step)

@@ -71,6 +71,7 @@ const std::vector<ParamSpec>& param_schema() {
       {"output.dir", T::String, "\"runs/out\"", "", "folder for every file the run writes (created if missing)"},
       {"output.snapshot_interval", T::Float, "0.1", "code time", "simulation time between snapshots (0: first and last only)", {}, 0, 1e300},
       {"output.checkpoint_interval", T::Float, "0.0", "code time", "simulation time between restart files (0: only at the end and on a signal)", {}, 0, 1e300},
+      {"output.checkpoint_wall_interval", T::Float, "1800.0", "wall s", "wall-clock seconds between restart files, besides output.checkpoint_interval (0: none by the clock), so that a run killed by a scheduler's time limit loses at most this much", {}, 0, 1e300},
       {"output.energy_interval", T::Float, "0.0", "code time", "simulation time between energy.txt rows (0: every step; with block time steps every synchronisation point of all particles)", {}, 0, 1e300},
       {"output.overwrite", T::Bool, "false", "", "replace the files of another run found in output.dir (otherwise the run refuses the folder); also --overwrite"},
       {"output.progress_interval", T::Float, "2.0", "wall s", "seconds between progress lines on stderr (0: every step)", {}, 0, 1e300},

@@ -197,6 +197,29 @@ TEST_F(DataSafety, TimerWrittenRestartFilesContinueBitwise) {
   }
 }
 
+// output.checkpoint_wall_interval writes restart files by the wall clock (here after every
+// step): they change nothing of the run (energy.txt as without them), the newest two are
+// kept, and the run continues bitwise from one of them.
+TEST_F(DataSafety, WallClockRestartFilesChangeNothingAndContinueBitwise) {
+  const std::string p = evrard(500);
+  const std::string base = "run " + p + " --set time.end=0.2 --set output.checkpoint_interval=0";
+  ASSERT_EQ(run(base + " --set output.checkpoint_wall_interval=0 --set output.dir=" + path("plain")).status, 0);
+  ASSERT_EQ(run(base + " --set output.checkpoint_wall_interval=1e-9 --set output.dir=" + path("wall")).status, 0);
+  EXPECT_EQ(slurp(path("wall/energy.txt")), slurp(path("plain/energy.txt")));
+  std::vector<std::string> restarts;
+  for (const auto& e : fs::directory_iterator(path("wall")))
+    if (e.path().filename().string().rfind("restart_", 0) == 0) restarts.push_back(e.path().filename().string());
+  std::sort(restarts.begin(), restarts.end());
+  ASSERT_EQ(restarts.size(), 2u);
+  EXPECT_GT(restarts.front(), std::string("restart_0002.hdf5")) << "one restart file per step, the newest two kept";
+  // Continue from the older of the two (written at the end of a step, between sync points).
+  fs::copy(path("wall"), path("cont"), fs::copy_options::recursive);
+  const Result r = run("run " + p + " --set time.end=0.2 --set output.dir=" + path("cont") +
+                       " --set output.checkpoint_wall_interval=0 --restart " + path("cont/" + restarts.front()));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(slurp(path("cont/energy.txt")), slurp(path("plain/energy.txt")));
+}
+
 TEST_F(DataSafety, SigkillAtARandomMomentThenRestartFromTheNewestFileIsBitwise) {
   const std::string p = evrard(2000);
   const std::string args = " --set output.checkpoint_interval=0.05";
