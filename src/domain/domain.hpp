@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "domain/work_range.hpp"
+#include "util/work_range.hpp"
 #include "parallel/comm.hpp"
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 #include "tree/octree.hpp"
 #include "util/box.hpp"
 

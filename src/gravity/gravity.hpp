@@ -24,9 +24,9 @@
 #include <functional>
 #include <vector>
 
-#include "domain/work_range.hpp"
+#include "util/work_range.hpp"
 #include "sph/kernel.hpp"
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 #include "tree/octree.hpp"
 #include "util/params.hpp"
 

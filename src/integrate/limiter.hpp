@@ -14,8 +14,8 @@
 
 #include <vector>
 
-#include "domain/work_range.hpp"
-#include "sph/particles.hpp"
+#include "util/work_range.hpp"
+#include "particles/particles.hpp"
 #include "tree/octree.hpp"
 
 namespace emden {

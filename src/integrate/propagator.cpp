@@ -136,7 +136,7 @@ void reduce_density_stats(const Comm& comm, DensityStats& st) {
 
 // What a halo particle brings (kHalo: what the density, gravity and force loops read of a
 // neighbour) and what update_halo refreshes after the density loop and the viscosity switch
-// (kDensityResult): flags of the field registry, sph/particles.hpp.
+// (kDensityResult): flags of the field registry, particles/particles.hpp.
 constexpr FieldSet kHaloFields = FieldSet::with(kHalo);
 constexpr FieldSet kDensityResults = FieldSet::with(kDensityResult);
 

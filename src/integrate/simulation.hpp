@@ -25,7 +25,7 @@
 #include "sph/eos.hpp"
 #include "sph/hydro.hpp"
 #include "sph/kernel.hpp"
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 #include "util/box.hpp"
 #include "util/errors.hpp"
 #include "util/params.hpp"

@@ -9,7 +9,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 
 namespace emden {
 

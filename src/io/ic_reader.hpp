@@ -1,12 +1,12 @@
 // Initial-condition files: GADGET-style HDF5 (emden's snapshots, GADGET-2/3/4, SWIFT,
 // Phantom's HDF5 output) read into particles.  The datasets it requires and reads are the
-// registry's fields flagged kIcRequired and kIcRead (sph/particles.hpp).
+// registry's fields flagged kIcRequired and kIcRead (particles/particles.hpp).
 #pragma once
 
 #include <string>
 
-#include "ics/initial_conditions.hpp"
 #include "io/snapshot.hpp"
+#include "particles/initial_state.hpp"
 #include "parallel/comm.hpp"
 
 namespace emden {

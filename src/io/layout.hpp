@@ -1,6 +1,6 @@
 // The HDF5 layout that snapshots, initial-condition files and restart files share (SPEC.md,
 // "Snapshot layout"): Header, Units, Parameters, Code and the PartType0 datasets, the last
-// generated from the particle field registry (sph/particles.hpp).
+// generated from the particle field registry (particles/particles.hpp).
 #pragma once
 
 #include <cstddef>
@@ -12,7 +12,7 @@
 
 #include "io/hdf5_util.hpp"
 #include "io/snapshot.hpp"
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 
 namespace emden::io_detail {
 

@@ -1,5 +1,5 @@
 // Restart files: the snapshot layout (io/layout.hpp) plus /Restart, which holds every
-// field of the registry flagged kRestart (sph/particles.hpp) bit-exact under its C++ name,
+// field of the registry flagged kRestart (particles/particles.hpp) bit-exact under its C++ name,
 // each with a Checksum attribute (FNV-1a 64 of its bytes), and attributes time, dt
 // (double), step (int64), run_id (string), every clock (double) and counter (int64), and
 // StateChecksum over those; read_restart refuses a file whose checksums do not match.

@@ -34,7 +34,7 @@
 // positions shifted by Header/CoordinateShift into a cube of side BoxSize (particle extent
 // plus the largest kernel support on each side), with Header/Periodic = 0 so that emden
 // reads the file back as open boundaries at the original positions.
-// The PartType0 datasets are the registry's fields flagged kSnapshot (sph/particles.hpp),
+// The PartType0 datasets are the registry's fields flagged kSnapshot (particles/particles.hpp),
 // with their names, units and descriptions; io/layout.hpp writes them.
 // A run's snapshots named snapshot_NNNN.hdf5 get an XDMF file beside them (io/xdmf.hpp),
 // and the snapshot an /Xdmf/Connectivity dataset (0..N-1) for its Polyvertex topology.
@@ -49,7 +49,7 @@
 #include <vector>
 
 #include "io/file_writers.hpp"
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 #include "util/box.hpp"
 #include "util/params.hpp"
 

@@ -13,7 +13,7 @@
 #include <utility>
 #include <vector>
 
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 
 namespace emden {
 

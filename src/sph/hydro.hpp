@@ -19,10 +19,10 @@
 #include <utility>
 #include <vector>
 
-#include "domain/work_range.hpp"
+#include "util/work_range.hpp"
 #include "sph/eos.hpp"
 #include "sph/kernel.hpp"
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 #include "tree/octree.hpp"
 #include "util/params.hpp"
 

@@ -11,7 +11,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 #include "util/box.hpp"
 #include "util/vec3.hpp"
 

@@ -238,11 +238,11 @@ MUTATIONS = [
 
 # Bugs in the distributed state of MPI runs, caught by tests/mpi/run_mpi.sh (--mpi).
 MPI_MUTATIONS = [
-    ("mpi_zeta_not_sent_to_halo", "src/sph/particles.hpp",
+    ("mpi_zeta_not_sent_to_halo", "src/particles/particles.hpp",
      "X(double, zeta, 0.0, kRestart | kHalo | kDensityResult,",
      "X(double, zeta, 0.0, kRestart | kHalo,",
      "the density loop's zeta (grad-h gravity term) not sent to the halo copies"),
-    ("mpi_switch_alpha_not_sent", "src/sph/particles.hpp",
+    ("mpi_switch_alpha_not_sent", "src/particles/particles.hpp",
      "X(double, alpha, 0.0, kRestart | kSnapshot | kHalo | kDensityResult | kIcRead,",
      "X(double, alpha, 0.0, kRestart | kSnapshot | kHalo | kIcRead,",
      "the viscosity switch's new alpha not sent to the halo copies"),
@@ -266,7 +266,7 @@ MPI_MUTATIONS = [
      "piece_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) : static_cast<std::size_t>(N);",
      "piece_[r] = c < starts.size() ? static_cast<std::size_t>(starts[c]) + 1 : static_cast<std::size_t>(N);",
      "pieces cut inside a gravity group"),
-    ("mpi_migration_staying_misplaced", "src/sph/particles.cpp",
+    ("mpi_migration_staying_misplaced", "src/particles/particles.cpp",
      "if (from[k] >= 0) d[k] = s[from[k]];",
      "if (from[k] >= 0) d[k] = s[from[k] / 2 * 2];",
      "particles that stay on their rank at a rebuild put in the wrong places"),

@@ -387,7 +387,7 @@ TEST(IOSnapshot, RoundTripsEveryDatasetBitForBit) {
   EXPECT_EQ(ic.box.hi, meta.box.hi);
 }
 
-// The registry (sph/particles.hpp) is the one list: every field flagged kSnapshot is a
+// The registry (particles/particles.hpp) is the one list: every field flagged kSnapshot is a
 // PartType0 dataset with its unit and description (gravity-only ones only with gravity),
 // no other dataset is written, and every field flagged kRestart is in /Restart.
 TEST(IOSnapshot, DatasetsAreTheRegistrysFields) {

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "util/params.hpp"
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 #include "util/box.hpp"
 
 namespace emden_test {

@@ -242,6 +242,7 @@ PY
 }
 
 check docs_params docs_params
+check include_layers $PYTHON tests/validation/include_layers.py
 check sod sod
 check sedov sedov
 check evrard_energy evrard

@@ -1,4 +1,4 @@
-#include "sph/particles.hpp"
+#include "particles/particles.hpp"
 
 #include <algorithm>
 #include <cstring>
