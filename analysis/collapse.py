@@ -21,7 +21,8 @@ t = 0, 0.5, 0.7 or 1, 0.8, 1.5, 3), written by analysis/lagrangian1d.py with 400
                           1-2e-3 at N = 5000-1e4 over the collapse, bounce and
                           re-virialisation; 1e-3 with the global step, which conserves to
                           ~1e-4)
-     difference from 1D   at t = 0.5 and 0.8 <= --max-diff (0.08 polytrope, 0.2 Evrard)
+     difference from 1D   at t = 0.5 and 0.8 <= --max-diff (0.08 polytrope, 0.2 Evrard,
+                          from N = 5000; scaled up as N^-p below; not judged below N = 1000)
    t = 3 is reported but has no bound: the SPH star re-virialises faster than the 1D one
    and the difference shrinks with N (0.197, 0.113, 0.058 at N = 5000, 2e4, 1e5).
 
@@ -40,10 +41,16 @@ import emden_snap as es  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PROBLEMS = {
-    # name: (energy reference, profile reference, default --max-diff, bounce time)
-    "polytrope_collapse": ("polytrope_collapse_1d.txt", "polytrope_collapse_1d_profiles.txt", 0.08, 0.71),
-    "evrard": ("evrard_1d.txt", "evrard_1d_profiles.txt", 0.2, 1.05),
+    # name: (energy reference, profile reference, default --max-diff at N_REF, bounce time,
+    #        measured convergence rate p of the difference from 1D, difference ~ N^-p)
+    "polytrope_collapse": ("polytrope_collapse_1d.txt", "polytrope_collapse_1d_profiles.txt", 0.08, 0.71, 0.62),
+    "evrard": ("evrard_1d.txt", "evrard_1d_profiles.txt", 0.2, 1.05, 0.38),
 }
+# The default bound holds from N_REF particles; a smaller run gets it scaled up by the
+# measured convergence, (N_REF / N)^p (docs/validation.md: the difference falls by 0.65
+# (polytrope) and 0.77 (Evrard) when N doubles), and below N_MIN the run is too small to
+# judge against 1D (the verdict says so, exit 0).
+N_REF, N_MIN = 5000, 1000
 CHECK_TIMES = (0.5, 0.8)
 REPORT_TIMES = (0.5, 0.8, 3.0)
 
@@ -174,8 +181,11 @@ def main(argv):
         raise es.AnalysisError("%s: no snapshot_NNNN.hdf5 files" % a.run_dir)
     first = es.read_snapshot(snaps_all[0], fields=("rho",))
     problem = a.problem or detect_problem(first)
-    eref_name, pref_name, diff_bound, bounce = PROBLEMS[problem]
-    max_diff = a.max_diff if a.max_diff is not None else diff_bound
+    eref_name, pref_name, diff_bound, bounce, rate = PROBLEMS[problem]
+    n = int(first["n"])
+    judged = a.max_diff is not None or n >= N_MIN
+    scale = (N_REF / n) ** rate if n < 0.95 * N_REF else 1.0  # (generators give N a little off the request)
+    max_diff = a.max_diff if a.max_diff is not None else diff_bound * scale
     if a.max_energy_error is None:
         block = str(es.param(first, "time.individual_steps", 1)).lower() in ("1", "true")
         a.max_energy_error = 4e-3 if block else 1e-3
@@ -227,19 +237,27 @@ def main(argv):
                          os.path.join(a.run_dir, "collapse_profiles.png"))
 
     ok_e = err <= a.max_energy_error
-    checked = [(tt, diffs[tt][0]) for tt in CHECK_TIMES if tt in diffs]
+    checked = [(tt, diffs[tt][0]) for tt in CHECK_TIMES if tt in diffs] if judged else []
     ok_d = all(d <= max_diff for _, d in checked)
     parts = ["energy conserved to %.2g (bound %.2g)" % (err, a.max_energy_error)]
-    if checked:
-        parts.append("difference from 1D %s (bound %.2g of |E_pot|)"
-                     % (", ".join("%.3g at t = %g" % (d, tt) for tt, d in checked), max_diff))
+    if not judged:
+        parts.append("N = %d is below the %d particles the 1D check can judge (its difference is "
+                     "resolution, not error); not checked" % (n, N_MIN))
+    elif checked:
+        scaled = "" if scale == 1.0 or a.max_diff is not None else ", scaled from %.2g at N = %d as N^-%.2f" % (
+            diff_bound, N_REF, rate)
+        parts.append("difference from 1D %s (bound %.2g of |E_pot|%s)"
+                     % (", ".join("%.3g at t = %g" % (d, tt) for tt, d in checked), max_diff, scaled))
     else:
         parts.append("run too short for the 1D check at t = 0.5, 0.8")
     if 3.0 in diffs:
         parts.append("%.3g at t = 3 (no bound; shrinks with N)" % diffs[3.0][0])
-    verdict = "PASS" if ok_e and ok_d and checked else "FAIL"
+    if not judged:
+        verdict = "PASS (energy only)" if ok_e else "FAIL"
+    else:
+        verdict = "PASS" if ok_e and ok_d and checked else "FAIL"
     print("VERDICT: %s: %s" % (verdict, "; ".join(parts)), flush=True)
-    return es.EXIT_OK if verdict == "PASS" else es.EXIT_BOUND
+    return es.EXIT_OK if verdict.startswith("PASS") else es.EXIT_BOUND
 
 
 if __name__ == "__main__":

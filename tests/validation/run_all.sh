@@ -209,7 +209,12 @@ polytrope_collapse() {
     $PYTHON analysis/collapse.py "$OUT/poly_col" --no-plot &&
     $EMDEN run params/polytrope_collapse.toml $QUIET --set output.dir="\"$OUT/poly_col_half\"" \
       --set ic.particles=2500 --set time.end=0.8 --set output.snapshot_interval=0.4 &&
-    converges_1d "$OUT/poly_col_half/energy.txt" "$OUT/poly_col/energy.txt" analysis/reference/polytrope_collapse_1d.txt
+    converges_1d "$OUT/poly_col_half/energy.txt" "$OUT/poly_col/energy.txt" analysis/reference/polytrope_collapse_1d.txt &&
+    # Half the particles: collapse.py's bound scaled by the measured convergence (0.12) says
+    # PASS for the healthy smaller run; a run below 1000 particles is not judged against 1D.
+    $PYTHON analysis/collapse.py "$OUT/poly_col_half" --no-plot > "$OUT/poly_col_half/verdict.txt" &&
+    cat "$OUT/poly_col_half/verdict.txt" &&
+    grep -q "^VERDICT: PASS: .*scaled from 0.08 at N = 5000" "$OUT/poly_col_half/verdict.txt"
 }
 yt_reads() {
   $PYTHON analysis/check_yt.py "$OUT/sod/snapshot_0002.hdf5" --out "$OUT/yt_sod.png" &&
