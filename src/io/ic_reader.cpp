@@ -100,185 +100,224 @@ void refuse_cosmological(hid_t file) {
 
 bool same_unit(double a, double b) { return std::fabs(a - b) <= 1e-12 * std::max(std::fabs(a), std::fabs(b)); }
 
+// One open initial-condition file and this rank's rows of it, for the reading stages below.
+struct IcFile {
+  h5::Id file, g, hdr;        // the file, PartType0, Header (if has_header)
+  bool has_header = false;
+  std::size_t n = kAnyN;      // the file's particle count
+  Rows rows = kAllRows;       // this rank's rows
+  std::size_t first = 0, count = 0;  // its first row and how many
+  bool header_attr(const char* name) const { return has_header && h5::has_attr(hdr, name); }
+};
+
+// GADGET's Flag_Entropy_ICs = 1: InternalEnergy holds the entropic function A = P / rho^gamma,
+// not u.  Refused rather than read as u (A needs the density, known only after the first
+// density solve, to become u).
+void refuse_entropy(const IcFile& f) {
+  if (!f.header_attr("Flag_Entropy_ICs")) return;
+  const std::vector<std::int64_t> flag = h5::read_attr_i64s(f.hdr, "Flag_Entropy_ICs");
+  if (!flag.empty() && flag[0] != 0)
+    throw h5::Error("Header/Flag_Entropy_ICs = " + std::to_string(flag[0]) +
+                    ": PartType0/InternalEnergy holds entropy, not u; write u there and set the flag to 0");
+}
+
+// The count (from the shape of Coordinates, checked against Header/NumPart_ThisFile with
+// its high word), this rank's rows, and their positions.
+void read_count_and_positions(IcFile& f, const Comm& comm, Particles& p) {
+  {
+    h5::Id d(h5::check_id(H5Dopen2(f.g, "Coordinates", H5P_DEFAULT), "cannot open dataset PartType0/Coordinates"));
+    const std::vector<hsize_t> dims = h5::dataset_shape(d);
+    if (!dims.empty()) f.n = static_cast<std::size_t>(dims[0]);
+  }
+  f.rows = comm.size() > 1 && f.n != kAnyN ? rank_rows(f.n, comm.rank(), comm.size()) : kAllRows;
+  read_vec(f.g, "PartType0", "Coordinates", f.n, p.pos, f.rows);  // (checks the shape)
+  if (f.n == 0) throw h5::Error("PartType0 holds no particles");
+  f.first = f.rows == kAllRows ? 0 : f.rows.first;
+  if (f.header_attr("NumPart_ThisFile")) {
+    const std::vector<std::int64_t> np = h5::read_attr_i64s(f.hdr, "NumPart_ThisFile");
+    std::int64_t n0 = np.empty() ? 0 : np[0];
+    if (f.header_attr("NumPart_Total_HighWord") && f.header_attr("NumPart_Total")) {
+      // 32-bit counters: the high word carries the upper bits of the total.
+      const std::vector<std::int64_t> hw = h5::read_attr_i64s(f.hdr, "NumPart_Total_HighWord");
+      if (!hw.empty() && hw[0] > 0 && n0 < (std::int64_t(1) << 32)) n0 += hw[0] << 32;
+    }
+    if (n0 != static_cast<std::int64_t>(f.n))
+      throw h5::Error("Header/NumPart_ThisFile[0] = " + std::to_string(n0) + " but PartType0/Coordinates has " +
+                      std::to_string(f.n) + " rows");
+  }
+  f.count = p.pos.size();
+  p.resize(f.count);
+}
+
+// Masses from the dataset or Header/MassTable[0]; a MassTable[0] that disagrees with the
+// dataset is refused (GADGET: a nonzero MassTable[0] means the masses are not stored).
+void read_masses(const IcFile& f, Particles& p) {
+  double m0 = 0;
+  if (f.header_attr("MassTable")) {
+    const std::vector<double> mt = h5::read_attr_doubles(f.hdr, "MassTable");
+    if (!mt.empty()) m0 = mt[0];
+  }
+  if (!h5::has_link(f.g, "Masses")) {
+    if (!(m0 > 0)) throw h5::Error("missing dataset PartType0/Masses and Header/MassTable[0] is not positive");
+    p.mass.assign(f.count, m0);
+    return;
+  }
+  std::size_t n = f.n;
+  read_col(f.g, "PartType0", "Masses", n, H5T_NATIVE_DOUBLE, p.mass, f.rows);
+  if (m0 != 0)
+    for (std::size_t i = 0; i < f.count; ++i)
+      if (p.mass[i] != m0)
+        throw h5::Error("Header/MassTable[0] = " + std::to_string(m0) + " but PartType0/Masses row " +
+                        std::to_string(f.first + i) + " = " + std::to_string(p.mass[i]) + ": the mass is ambiguous");
+}
+
+// IDs are kept as they are: floating-point IDs (truncated) and negative ones (no unsigned
+// value) are refused, never renumbered; a file without IDs numbers its rows 1..N.
+void read_ids(const IcFile& f, Particles& p) {
+  if (!h5::has_link(f.g, "ParticleIDs")) {
+    for (std::size_t i = 0; i < f.count; ++i) p.id[i] = f.first + i + 1;
+    return;
+  }
+  std::size_t n = f.n;
+  {
+    h5::Id d(h5::check_id(H5Dopen2(f.g, "ParticleIDs", H5P_DEFAULT), "cannot open dataset PartType0/ParticleIDs"));
+    h5::Id t(h5::check_id(H5Dget_type(d), "cannot read the type of PartType0/ParticleIDs"));
+    if (H5Tget_class(t) != H5T_INTEGER)
+      throw h5::Error("PartType0/ParticleIDs is not an integer dataset: IDs must be integers");
+    if (H5Tget_sign(t) == H5T_SGN_2) {
+      std::vector<std::int64_t> sid;
+      read_col(f.g, "PartType0", "ParticleIDs", n, H5T_NATIVE_INT64, sid, f.rows);
+      for (std::size_t i = 0; i < sid.size(); ++i)
+        if (sid[i] < 0)
+          throw h5::Error("PartType0/ParticleIDs row " + std::to_string(f.first + i) + " is negative (" +
+                          std::to_string(sid[i]) + "): IDs must be non-negative");
+    }
+  }
+  read_col(f.g, "PartType0", "ParticleIDs", n, H5T_NATIVE_UINT64, p.id, f.rows);
+}
+
+// h from SmoothingLength divided by Header/KernelSupportRatio where the file states it
+// (else 0: the caller guesses h).
+void read_smoothing_lengths(const IcFile& f, Particles& p) {
+  p.h.assign(f.count, 0.0);
+  if (!h5::has_link(f.g, "SmoothingLength")) return;
+  std::vector<double> hsml;
+  std::size_t n = f.n;
+  read_col(f.g, "PartType0", "SmoothingLength", n, H5T_NATIVE_DOUBLE, hsml, f.rows);
+  double support = 0;
+  if (f.header_attr("KernelSupportRatio")) support = h5::read_attr_double(f.hdr, "KernelSupportRatio");
+  if (support > 0 && std::isfinite(support))
+    for (std::size_t i = 0; i < f.count; ++i) p.h[i] = hsml[i] / support;
+}
+
+// Datasets of other codes' (and emden's) snapshots that the run recomputes (the registry's
+// snapshot fields an IC file does not provide): not kept, but a non-finite value there says
+// the file is broken.  The first one, or "".
+std::string unread_defect(const IcFile& f) {
+  for (const FieldInfo& fi : kFields) {
+    if (!fi.has(kSnapshot) || fi.has(kIcRequired | kIcRead)) continue;
+    const char* name = fi.dataset;
+    if (!h5::has_link(f.g, name)) continue;
+    h5::Id d(h5::check_id(H5Dopen2(f.g, name, H5P_DEFAULT), std::string("cannot open dataset PartType0/") + name));
+    const std::vector<hsize_t> dims = h5::dataset_shape(d);
+    const int cols = dims.size() == 2 ? static_cast<int>(dims[1]) : 1;
+    std::vector<double> v;
+    std::size_t nn = f.n;
+    read_array(f.g, "PartType0", name, nn, cols, H5T_NATIVE_DOUBLE,
+               [&](std::size_t m) -> void* { v.assign(m * static_cast<std::size_t>(cols), 0.0); return v.data(); },
+               f.rows);
+    for (std::size_t k = 0; k < v.size(); ++k)
+      if (!std::isfinite(v[k]))
+        return std::string("PartType0/") + name + " row " + std::to_string(f.first + k / cols) + " is not finite";
+  }
+  return "";
+}
+
+// Header/Time and the box; emden ic's files for SWIFT (Periodic = 0) are open boundaries
+// shifted into [0, BoxSize)^3 by CoordinateShift, taken off again here.
+void read_time_and_box(const IcFile& f, InitialConditions& ic) {
+  if (!f.has_header) return;
+  if (h5::has_attr(f.hdr, "Time")) ic.time = h5::read_attr_double(f.hdr, "Time");
+  read_box(f.hdr, ic.box);
+  if (h5::has_attr(f.hdr, "Periodic") && h5::read_attr_i64s(f.hdr, "Periodic").at(0) == 0) {
+    ic.box = Box{};
+    if (h5::has_attr(f.hdr, "CoordinateShift")) {
+      const std::vector<double> sh = h5::read_attr_doubles(f.hdr, "CoordinateShift");
+      if (sh.size() != 3) throw h5::Error("Header/CoordinateShift must hold 3 values");
+      const Vec3 d{sh[0], sh[1], sh[2]};
+      for (Vec3& x : ic.particles.pos) x = x - d;
+    }
+  }
+}
+
+// Everything converted from the file's units into the run's, where the file states other
+// ones (a note on stderr); cosmological files are refused.
+void convert_units(const IcFile& f, const std::string& path, const RunUnits& run_units, const Comm& comm,
+                   InitialConditions& ic) {
+  refuse_cosmological(f.file);
+  RunUnits fu;
+  std::string where;
+  if (!file_units(f.file, fu, where) ||
+      (same_unit(fu.length_cm, run_units.length_cm) && same_unit(fu.mass_g, run_units.mass_g) &&
+       same_unit(fu.time_s, run_units.time_s)))
+    return;
+  const double fl = fu.length_cm / run_units.length_cm;
+  const double fm = fu.mass_g / run_units.mass_g;
+  const double ft = fu.time_s / run_units.time_s;
+  const double fv = fl / ft;
+  Particles& p = ic.particles;
+  for (Vec3& x : p.pos) x = x * fl;
+  for (Vec3& v : p.vel) v = v * fv;
+  for (double& m : p.mass) m *= fm;
+  for (double& e : p.u) e *= fv * fv;
+  for (double& h : p.h) h *= fl;
+  ic.time *= ft;
+  if (ic.box.periodic) {
+    ic.box.lo = ic.box.lo * fl;
+    ic.box.hi = ic.box.hi * fl;
+  }
+  if (comm.root())
+    std::fprintf(stderr,
+                 "emden: %s: converting from the file's units (%s: length %.6g cm, mass %.6g g, "
+                 "time %.6g s) into code units (%.6g cm, %.6g g, %.6g s)\n",
+                 path.c_str(), where.c_str(), fu.length_cm, fu.mass_g, fu.time_s, run_units.length_cm,
+                 run_units.mass_g, run_units.time_s);
+}
+
 // Reads this rank's slice of the file (every particle on one rank); n = the file's count.
 InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_units, const Comm& comm,
                                 std::size_t& n_file) {
-  h5::Id file = open_input(path);
+  IcFile f;
+  f.file = open_input(path);
   InitialConditions ic;
+  Particles& p = ic.particles;
   try {
-    const bool has_header = h5::is_group(file, "Header");
-    check_only_gas(file, has_header);
-    if (!h5::is_group(file, "PartType0")) throw h5::Error("no PartType0 group (no gas particles)");
-    h5::Id g = h5::open_group(file, "PartType0");
-    h5::Id hdr;
-    if (has_header) hdr = h5::open_group(file, "Header");
-
-    for (const FieldInfo& f : kFields)
-      if (f.has(kIcRequired) && !h5::has_link(g, f.dataset))
-        throw h5::Error(std::string("missing dataset PartType0/") + f.dataset);
-    // GADGET's Flag_Entropy_ICs = 1: InternalEnergy holds the entropic function A = P / rho^gamma,
-    // not u.  Refused rather than read as u (A needs the density, known only after the first
-    // density solve, to become u).
-    if (has_header && h5::has_attr(hdr, "Flag_Entropy_ICs")) {
-      const std::vector<std::int64_t> f = h5::read_attr_i64s(hdr, "Flag_Entropy_ICs");
-      if (!f.empty() && f[0] != 0)
-        throw h5::Error("Header/Flag_Entropy_ICs = " + std::to_string(f[0]) +
-                        ": PartType0/InternalEnergy holds entropy, not u; write u there and set the flag to 0");
-    }
-
-    Particles& p = ic.particles;
-    std::size_t n = kAnyN;
-    {
-      // The count first (from the shape; read_vec checks the shape), then this rank's rows.
-      h5::Id d(h5::check_id(H5Dopen2(g, "Coordinates", H5P_DEFAULT), "cannot open dataset PartType0/Coordinates"));
-      const std::vector<hsize_t> dims = h5::dataset_shape(d);
-      if (!dims.empty()) n = static_cast<std::size_t>(dims[0]);
-    }
-    const Rows rows = comm.size() > 1 && n != kAnyN ? rank_rows(n, comm.rank(), comm.size()) : kAllRows;
-    read_vec(g, "PartType0", "Coordinates", n, p.pos, rows);
-    if (n == 0) throw h5::Error("PartType0 holds no particles");
-    n_file = n;
-    const std::size_t first = rows == kAllRows ? 0 : rows.first;
-    if (has_header && h5::has_attr(hdr, "NumPart_ThisFile")) {
-      const std::vector<std::int64_t> np = h5::read_attr_i64s(hdr, "NumPart_ThisFile");
-      std::int64_t n0 = np.empty() ? 0 : np[0];
-      if (h5::has_attr(hdr, "NumPart_Total_HighWord") && h5::has_attr(hdr, "NumPart_Total")) {
-        // 32-bit counters: the high word carries the upper bits of the total.
-        const std::vector<std::int64_t> hw = h5::read_attr_i64s(hdr, "NumPart_Total_HighWord");
-        if (!hw.empty() && hw[0] > 0 && n0 < (std::int64_t(1) << 32)) n0 += hw[0] << 32;
-      }
-      if (n0 != static_cast<std::int64_t>(n))
-        throw h5::Error("Header/NumPart_ThisFile[0] = " + std::to_string(n0) +
-                        " but PartType0/Coordinates has " + std::to_string(n) + " rows");
-    }
-    const std::size_t count = p.pos.size();  // this rank's rows
-    p.resize(count);
-    read_vec(g, "PartType0", "Velocities", n, p.vel, rows);
-    read_col(g, "PartType0", "InternalEnergy", n, H5T_NATIVE_DOUBLE, p.u, rows);
-    if (h5::has_link(g, "Masses")) {
-      read_col(g, "PartType0", "Masses", n, H5T_NATIVE_DOUBLE, p.mass, rows);
-    } else {
-      double m0 = 0;
-      if (has_header && h5::has_attr(hdr, "MassTable")) {
-        const std::vector<double> mt = h5::read_attr_doubles(hdr, "MassTable");
-        if (!mt.empty()) m0 = mt[0];
-      }
-      if (!(m0 > 0)) throw h5::Error("missing dataset PartType0/Masses and Header/MassTable[0] is not positive");
-      p.mass.assign(count, m0);
-    }
-    if (h5::has_link(g, "ParticleIDs")) {
-      // IDs are kept as they are: floating-point IDs (truncated) and negative ones (no unsigned
-      // value) are refused, never renumbered.
-      {
-        h5::Id d(h5::check_id(H5Dopen2(g, "ParticleIDs", H5P_DEFAULT), "cannot open dataset PartType0/ParticleIDs"));
-        h5::Id t(h5::check_id(H5Dget_type(d), "cannot read the type of PartType0/ParticleIDs"));
-        if (H5Tget_class(t) != H5T_INTEGER)
-          throw h5::Error("PartType0/ParticleIDs is not an integer dataset: IDs must be integers");
-        if (H5Tget_sign(t) == H5T_SGN_2) {
-          std::vector<std::int64_t> sid;
-          read_col(g, "PartType0", "ParticleIDs", n, H5T_NATIVE_INT64, sid, rows);
-          for (std::size_t i = 0; i < sid.size(); ++i)
-            if (sid[i] < 0)
-              throw h5::Error("PartType0/ParticleIDs row " + std::to_string(first + i) + " is negative (" +
-                              std::to_string(sid[i]) + "): IDs must be non-negative");
-        }
-      }
-      read_col(g, "PartType0", "ParticleIDs", n, H5T_NATIVE_UINT64, p.id, rows);
-    } else {
-      for (std::size_t i = 0; i < count; ++i) p.id[i] = first + i + 1;
-    }
-    p.h.assign(count, 0.0);
-    if (h5::has_link(g, "SmoothingLength")) {
-      std::vector<double> hsml;
-      read_col(g, "PartType0", "SmoothingLength", n, H5T_NATIVE_DOUBLE, hsml, rows);
-      double support = 0;
-      if (has_header && h5::has_attr(hdr, "KernelSupportRatio"))
-        support = h5::read_attr_double(hdr, "KernelSupportRatio");
-      if (support > 0 && std::isfinite(support))
-        for (std::size_t i = 0; i < count; ++i) p.h[i] = hsml[i] / support;
-    }
-    // Datasets of other codes' (and emden's) snapshots that the run recomputes: not kept, but
-    // a non-finite value there says the file is broken (InitialConditions::unread_defect).
-    for (const FieldInfo& f : kFields) {
-      if (!ic.unread_defect.empty()) break;
-      if (!f.has(kSnapshot) || f.has(kIcRequired | kIcRead)) continue;
-      const char* name = f.dataset;
-      if (!h5::has_link(g, name)) continue;
-      h5::Id d(h5::check_id(H5Dopen2(g, name, H5P_DEFAULT), std::string("cannot open dataset PartType0/") + name));
-      const std::vector<hsize_t> dims = h5::dataset_shape(d);
-      const int cols = dims.size() == 2 ? static_cast<int>(dims[1]) : 1;
-      std::vector<double> v;
-      std::size_t nn = n;
-      read_array(g, "PartType0", name, nn, cols, H5T_NATIVE_DOUBLE,
-                 [&](std::size_t m) -> void* { v.assign(m * static_cast<std::size_t>(cols), 0.0); return v.data(); },
-                 rows);
-      for (std::size_t k = 0; k < v.size(); ++k)
-        if (!std::isfinite(v[k])) {
-          ic.unread_defect = std::string("PartType0/") + name + " row " + std::to_string(first + k / cols) +
-                             " is not finite";
-          break;
-        }
-    }
-    if (h5::has_link(g, "Masses") && has_header && h5::has_attr(hdr, "MassTable")) {
-      // (GADGET: a nonzero MassTable[0] means the masses are not stored; both, disagreeing,
-      // leave the mass ambiguous)
-      const std::vector<double> mt = h5::read_attr_doubles(hdr, "MassTable");
-      const double m0 = mt.empty() ? 0.0 : mt[0];
-      if (m0 != 0)
-        for (std::size_t i = 0; i < count; ++i)
-          if (p.mass[i] != m0)
-            throw h5::Error("Header/MassTable[0] = " + std::to_string(m0) + " but PartType0/Masses row " +
-                            std::to_string(first + i) + " = " + std::to_string(p.mass[i]) + ": the mass is ambiguous");
-    }
+    f.has_header = h5::is_group(f.file, "Header");
+    check_only_gas(f.file, f.has_header);
+    if (!h5::is_group(f.file, "PartType0")) throw h5::Error("no PartType0 group (no gas particles)");
+    f.g = h5::open_group(f.file, "PartType0");
+    if (f.has_header) f.hdr = h5::open_group(f.file, "Header");
+    for (const FieldInfo& fi : kFields)
+      if (fi.has(kIcRequired) && !h5::has_link(f.g, fi.dataset))
+        throw h5::Error(std::string("missing dataset PartType0/") + fi.dataset);
+    refuse_entropy(f);
+    read_count_and_positions(f, comm, p);
+    n_file = f.n;
+    std::size_t n = f.n;
+    read_vec(f.g, "PartType0", "Velocities", n, p.vel, f.rows);
+    read_col(f.g, "PartType0", "InternalEnergy", n, H5T_NATIVE_DOUBLE, p.u, f.rows);
+    read_masses(f, p);
+    read_ids(f, p);
+    read_smoothing_lengths(f, p);
+    ic.unread_defect = unread_defect(f);
     // A snapshot carries the viscosity switch's alpha, so a run continued from one keeps
     // it; other files leave it to viscosity.alpha (make_initial_conditions).
-    if (h5::has_link(g, "ViscosityAlpha"))
-      read_col(g, "PartType0", "ViscosityAlpha", n, H5T_NATIVE_DOUBLE, p.alpha, rows);
+    if (h5::has_link(f.g, "ViscosityAlpha"))
+      read_col(f.g, "PartType0", "ViscosityAlpha", n, H5T_NATIVE_DOUBLE, p.alpha, f.rows);
     else
-      p.alpha.assign(count, 0.0);
-    if (has_header) {
-      if (h5::has_attr(hdr, "Time")) ic.time = h5::read_attr_double(hdr, "Time");
-      read_box(hdr, ic.box);
-      // emden ic's files for SWIFT: open boundaries shifted into [0, BoxSize)^3.
-      if (h5::has_attr(hdr, "Periodic") && h5::read_attr_i64s(hdr, "Periodic").at(0) == 0) {
-        ic.box = Box{};
-        if (h5::has_attr(hdr, "CoordinateShift")) {
-          const std::vector<double> sh = h5::read_attr_doubles(hdr, "CoordinateShift");
-          if (sh.size() != 3) throw h5::Error("Header/CoordinateShift must hold 3 values");
-          const Vec3 d{sh[0], sh[1], sh[2]};
-          for (Vec3& x : p.pos) x = x - d;
-        }
-      }
-    }
-    if (run_units) {
-      refuse_cosmological(file);
-      RunUnits fu;
-      std::string where;
-      if (file_units(file, fu, where) &&
-          !(same_unit(fu.length_cm, run_units->length_cm) && same_unit(fu.mass_g, run_units->mass_g) &&
-            same_unit(fu.time_s, run_units->time_s))) {
-        const double fl = fu.length_cm / run_units->length_cm;
-        const double fm = fu.mass_g / run_units->mass_g;
-        const double ft = fu.time_s / run_units->time_s;
-        const double fv = fl / ft;
-        for (Vec3& x : p.pos) x = x * fl;
-        for (Vec3& v : p.vel) v = v * fv;
-        for (double& m : p.mass) m *= fm;
-        for (double& e : p.u) e *= fv * fv;
-        for (double& h : p.h) h *= fl;
-        ic.time *= ft;
-        if (ic.box.periodic) {
-          ic.box.lo = ic.box.lo * fl;
-          ic.box.hi = ic.box.hi * fl;
-        }
-        if (comm.root())
-          std::fprintf(stderr,
-                     "emden: %s: converting from the file's units (%s: length %.6g cm, mass %.6g g, "
-                     "time %.6g s) into code units (%.6g cm, %.6g g, %.6g s)\n",
-                     path.c_str(), where.c_str(), fu.length_cm, fu.mass_g, fu.time_s,
-                     run_units->length_cm, run_units->mass_g, run_units->time_s);
-      }
-    }
+      p.alpha.assign(f.count, 0.0);
+    read_time_and_box(f, ic);
+    if (run_units) convert_units(f, path, *run_units, comm, ic);
   } catch (const h5::Error& e) {
     input_fail(path, e.what());
   }
