@@ -387,11 +387,15 @@ Gravity::Gravity(const Kernel& kernel, const GravitySettings& s)
     : kernel_(kernel), s_(s), support_(kernel.support()), mom_stride_(s.order >= 3 ? kStrideOct : kStrideQuad) {
   if (!(s_.softening >= 0)) throw std::invalid_argument("Gravity: softening must be >= 0");
   if (s_.order != 2 && s_.order != 3) throw std::invalid_argument("Gravity: multipole order must be 2 or 3");
-  SoftKernel& sk = soft_kernel_;
+  soft_kernel_ = gravity_detail::soft_kernel_of(kernel);
+}
+
+gravity_detail::SoftKernel gravity_detail::soft_kernel_of(const Kernel& kernel) {
+  SoftKernel sk;
   const std::vector<Kernel::GravitySegment> segs = kernel.gravity_segments();
   if (segs.empty() || segs.size() > SoftKernel::kMaxSeg) throw std::logic_error("Gravity: unexpected kernel segments");
   sk.nseg = static_cast<int>(segs.size());
-  sk.support = support_;
+  sk.support = kernel.support();
   for (int k = 0; k < sk.nseg; ++k) {
     sk.hi[k] = segs[k].hi;
     sk.mass_const[k] = segs[k].mass_const;
@@ -402,6 +406,7 @@ Gravity::Gravity(const Kernel& kernel, const GravitySettings& s)
       sk.pc[k][d] = segs[k].pot_poly.c[d];
     }
   }
+  return sk;
 }
 
 // Index of the symmetric 3-tensor component (a <= b <= c) in the 10-entry layout

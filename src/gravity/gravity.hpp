@@ -84,6 +84,9 @@ struct SoftKernel {
   int fdeg[kMaxSeg], pdeg[kMaxSeg];
   double fc[kMaxSeg][Poly::kMaxDegree + 1], pc[kMaxSeg][Poly::kMaxDegree + 1];
 };
+// The kernel's softened force and potential polynomials laid out for the pair loops
+// (std::logic_error for a kernel with no or too many gravity segments).
+SoftKernel soft_kernel_of(const Kernel& kernel);
 }  // namespace gravity_detail
 
 struct GravitySettings {

@@ -22,24 +22,8 @@ struct SoftPairSet {
   double r2[kSoftPairs], hi[kSoftPairs], hinvi[kSoftPairs], hj[kSoftPairs], hinvj[kSoftPairs];
 };
 
-// The kernel's softened force and potential as Gravity's constructor lays them out.
-gravity_detail::SoftKernel soft_kernel(const Kernel& kernel) {
-  gravity_detail::SoftKernel sk;
-  const std::vector<Kernel::GravitySegment> segs = kernel.gravity_segments();
-  sk.nseg = static_cast<int>(segs.size());
-  sk.support = kernel.support();
-  for (int k = 0; k < sk.nseg; ++k) {
-    sk.hi[k] = segs[k].hi;
-    sk.mass_const[k] = segs[k].mass_const;
-    sk.fdeg[k] = segs[k].force_poly.degree;
-    sk.pdeg[k] = segs[k].pot_poly.degree;
-    for (int d = 0; d <= Poly::kMaxDegree; ++d) {
-      sk.fc[k][d] = segs[k].force_poly.c[d];
-      sk.pc[k][d] = segs[k].pot_poly.c[d];
-    }
-  }
-  return sk;
-}
+// The kernel's softened force and potential as Gravity lays them out.
+gravity_detail::SoftKernel soft_kernel(const Kernel& kernel) { return gravity_detail::soft_kernel_of(kernel); }
 
 // Pairs inside and beyond each softening length, equal and different lengths, and at the
 // support's edge (r = support h, where q = r (1/h) may round to either side).
