@@ -134,6 +134,37 @@ void Simulation::start(InitialConditions ic) {
   check_initial_state();
 }
 
+void Simulation::check_run_outputs() const {
+  // With block steps the first step must be above the time line's tick over the first
+  // segment (2^-48 of it), which ends at the first output time or, with an energy
+  // interval, at the first energy row after the one at the start.  (A step below
+  // time.dt_min is a time-step collapse of the first step: exit 1, as any later one.)
+  double target = next_output_time();
+  const double energy_dt = params_.get_double("output.energy_interval");
+  if (energy_dt > 0) target = std::min(target, next_multiple(time_, energy_dt, t_end_, 1e-9));
+  const double segment = target - time_;
+  if (individual_ && dt_next_ < segment / static_cast<double>(BlockTimeline::kSpan)) {
+    std::ostringstream msg;
+    msg << "the first time step " << dt_next_ << " is below the resolution " << segment / static_cast<double>(BlockTimeline::kSpan)
+        << " of the integer time line over the first output interval (" << segment
+        << "): set a shorter output.snapshot_interval or output.energy_interval";
+    params_.fail(params_.origin("output.snapshot_interval") != "default" ? "output.snapshot_interval" : "time.end",
+                 msg.str());
+  }
+  // A bounded number of outputs (a run that would write more files or rows than any disk holds).
+  constexpr double kMaxOutputs = 1e7;
+  for (const char* key : {"output.snapshot_interval", "output.checkpoint_interval", "output.energy_interval"}) {
+    const double dt = params_.get_double(key);
+    const double count = dt > 0 ? (t_end_ - time_) / dt : 0.0;
+    if (count > kMaxOutputs) {
+      std::ostringstream msg;
+      msg << "(time.end - start) / " << key << " = " << count << " outputs, more than " << kMaxOutputs
+          << ": set a longer interval or an earlier time.end";
+      params_.fail(key, msg.str());
+    }
+  }
+}
+
 std::string Simulation::user_physics_keys(std::string* blame) const {
   std::string list, from_file, from_set;
   int shown = 0;
@@ -168,44 +199,30 @@ void Simulation::check_initial_state() const {
   const Energies e = energies();
   if (!std::isfinite(e.tot) || !std::isfinite(e.kin) || !std::isfinite(e.pot) || !std::isfinite(e.therm))
     params_.fail(blame, "the initial energies are not finite" + keys);
-  // With block steps the first step must be above the time line's tick over the first
-  // segment (2^-48 of it); a step below time.dt_min is a time-step collapse of the first
-  // step (exit 1, as any later one).
-  const double segment = next_sync_target() - time_;
-  if (individual_ && dt_next_ < segment / static_cast<double>(BlockTimeline::kSpan)) {
-    std::ostringstream msg;
-    msg << "the first time step " << dt_next_ << " is below the resolution " << segment / static_cast<double>(BlockTimeline::kSpan)
-        << " of the integer time line over the first output interval (" << segment
-        << "): set a shorter output.snapshot_interval or output.energy_interval";
-    params_.fail(params_.origin("output.snapshot_interval") != "default" ? "output.snapshot_interval" : "time.end",
-                 msg.str());
-  }
   // Code units whose derived units (velocity, energy) stay finite and positive in cgs.
   const RunUnits u = run_units_from_params(params_);
   const double vel = u.length_cm / u.time_s, energy = u.mass_g * vel * vel;
-  for (double v : {u.length_cm, u.mass_g, u.time_s, vel, energy})
+  const std::pair<const char*, double> derived[] = {
+      {"length", u.length_cm}, {"mass", u.mass_g}, {"time", u.time_s}, {"velocity", vel}, {"energy", energy}};
+  for (const auto& [what, v] : derived)
     if (!(v > 0) || !std::isfinite(v)) {
       std::ostringstream msg;
-      msg << "the code units give a " << (v == vel ? "velocity" : v == energy ? "energy" : "time")
+      msg << "the code units give a " << what
           << " unit of " << v << " cgs, not a positive finite number (length " << u.length_cm << " cm, mass "
           << u.mass_g << " g, time " << u.time_s << " s)";
-      const char* key = params_.origin("units.length_cm") != "default" ? "units.length_cm"
-                        : params_.origin("units.mass_g") != "default"  ? "units.mass_g"
-                                                                       : "units.time_s";
+      // (the bad unit's own key where the user set it; a derived one's, the time unit that
+      // makes G = 1 included: the first of them the user set)
+      std::string own = std::string(what) == "length" ? "units.length_cm"
+                        : std::string(what) == "mass" ? "units.mass_g"
+                        : std::string(what) == "time" ? "units.time_s"
+                                                      : "";
+      if (!own.empty() && params_.origin(own) == "default") own.clear();
+      const char* key = !own.empty()                                   ? own.c_str()
+                        : params_.origin("units.length_cm") != "default" ? "units.length_cm"
+                        : params_.origin("units.mass_g") != "default"    ? "units.mass_g"
+                                                                         : "units.time_s";
       params_.fail(key, msg.str());
     }
-  // A bounded number of outputs (a run that would write more files or rows than any disk holds).
-  constexpr double kMaxOutputs = 1e7;
-  for (const char* key : {"output.snapshot_interval", "output.checkpoint_interval", "output.energy_interval"}) {
-    const double dt = params_.get_double(key);
-    const double count = dt > 0 ? (t_end_ - time_) / dt : 0.0;
-    if (count > kMaxOutputs) {
-      std::ostringstream msg;
-      msg << "(time.end - start) / " << key << " = " << count << " outputs, more than " << kMaxOutputs
-          << ": set a longer interval or an earlier time.end";
-      params_.fail(key, msg.str());
-    }
-  }
 }
 
 void Simulation::check_neighbour_number() const {
@@ -481,7 +498,9 @@ void Simulation::write_checkpoint() {
   st.counters = {{"snapshot_index", snapshot_index_}, {"checkpoint_index", checkpoint_index_ + 1},
                  {"particle_updates", particle_updates_}};
   // (the run's totals for summary.json: its processes' wall time, the h statistics)
-  st.clocks["wall_s"] = wall_before_ + seconds_since(life_start_);
+  double wall = wall_before_ + seconds_since(life_start_);
+  domain_.comm().allreduce_max(&wall, 1);  // (every rank writes the same attribute of the collective file)
+  st.clocks["wall_s"] = wall;
   st.clocks["h_neighbours_sum"] = neighbours_sum_;
   st.counters["runs"] = runs_before_ + 1;
   st.counters["h_iterations"] = h_iterations_;
@@ -916,6 +935,7 @@ void Simulation::global_step(double dt_min) {
 }
 
 int Simulation::run() {
+  if (restart_file_.empty()) check_run_outputs();
   prepare_output_folder();
   // From here a signal is honoured at the end of a step with a checkpoint.
   defer_signals();

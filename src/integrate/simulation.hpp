@@ -103,12 +103,16 @@ class Simulation {
   void prepare_output_folder_root();  // rank 0's part
   void check_neighbour_number() const;
   // The initial state (after the first forces) must be one the run can survive: finite
-  // particles and energies, code units finite in cgs, a first step above the time line's
-  // resolution and a bounded number of outputs; else InputError (exit 2) naming the keys
-  // the user set, before anything is written.
+  // particles and energies and code units finite in cgs; else InputError (exit 2) naming
+  // the keys the user set, before anything is written.
   void check_initial_state() const;
+  // A fresh run's outputs: a first block step above the integer time line's resolution
+  // over the first segment, and a bounded number of snapshots, restart files and energy
+  // rows; else InputError (exit 2), before anything is written.
+  void check_run_outputs() const;
   // The physics keys the user set (file or --set), for messages about the initial state,
-  // and the one to name (the last of them set with --set, else in the file).
+  // and the one to name (the alphabetically last of those set with --set, else of those
+  // set in the file).
   std::string user_physics_keys(std::string* blame) const;
   // stored: the restart file's parameters, key -> TOML literal.
   void check_restart_parameters(const std::string& file, const std::map<std::string, std::string>& stored) const;

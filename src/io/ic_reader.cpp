@@ -149,8 +149,8 @@ void read_count_and_positions(IcFile& f, const Comm& comm, Particles& p) {
   p.resize(f.count);
 }
 
-// Masses from the dataset or Header/MassTable[0]; a MassTable[0] that disagrees with the
-// dataset is refused (GADGET: a nonzero MassTable[0] means the masses are not stored).
+// Masses from the dataset or Header/MassTable[0] (GADGET: a nonzero MassTable[0] means the
+// masses are not stored).
 void read_masses(const IcFile& f, Particles& p) {
   double m0 = 0;
   if (f.header_attr("MassTable")) {
@@ -164,6 +164,13 @@ void read_masses(const IcFile& f, Particles& p) {
   }
   std::size_t n = f.n;
   read_col(f.g, "PartType0", "Masses", n, H5T_NATIVE_DOUBLE, p.mass, f.rows);
+}
+
+// A Masses dataset and a nonzero MassTable[0] that disagree leave the mass ambiguous.
+void check_mass_table(const IcFile& f, const Particles& p) {
+  if (!h5::has_link(f.g, "Masses") || !f.header_attr("MassTable")) return;
+  const std::vector<double> mt = h5::read_attr_doubles(f.hdr, "MassTable");
+  const double m0 = mt.empty() ? 0.0 : mt[0];
   if (m0 != 0)
     for (std::size_t i = 0; i < f.count; ++i)
       if (p.mass[i] != m0)
@@ -310,6 +317,7 @@ InitialConditions read_ic_slice(const std::string& path, const RunUnits* run_uni
     read_ids(f, p);
     read_smoothing_lengths(f, p);
     ic.unread_defect = unread_defect(f);
+    check_mass_table(f, p);
     // A snapshot carries the viscosity switch's alpha, so a run continued from one keeps
     // it; other files leave it to viscosity.alpha (make_initial_conditions).
     if (h5::has_link(f.g, "ViscosityAlpha"))

@@ -79,15 +79,22 @@ RunFolder::RunFolder(const std::string& dir) : dir_(dir) {
   fs::create_directories(dir_, ec);
   if (ec || !fs::is_directory(dir_)) throw InputError("cannot create folder '" + dir_ + "'");
   // The folder itself is locked too: deleting emden.lock does not free a running run's folder.
+  // (a file system without flock on folders: the lock file alone, as before)
   dir_fd_ = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dir_fd_ >= 0 && flock(dir_fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
     ::close(dir_fd_);
     dir_fd_ = -1;
-    throw InputError("folder '" + dir_ + "' is in use by another run (its emden.lock was removed while it runs)");
+    if (err == EWOULDBLOCK)
+      throw InputError("folder '" + dir_ + "' is in use by another run (its emden.lock was removed while it runs)");
   }
   const std::string lock = (fs::path(dir_) / kLockName).string();
   created_lock_ = !fs::exists(lock, ec);
   fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0 && dir_fd_ >= 0) {
+    ::close(dir_fd_);  // (a throwing constructor runs no destructor)
+    dir_fd_ = -1;
+  }
   if (fd_ < 0) throw InputError("cannot write into folder '" + dir_ + "': " + std::strerror(errno));
   if (flock(fd_, LOCK_EX | LOCK_NB) != 0) {
     const std::string text = read_small_file(fd_);
@@ -103,10 +110,11 @@ RunFolder::RunFolder(const std::string& dir) : dir_(dir) {
 }
 
 RunFolder::~RunFolder() {
-  if (dir_fd_ >= 0) ::close(dir_fd_);
-  if (fd_ < 0) return;
-  if (created_lock_ && !claimed_) ::unlink((fs::path(dir_) / kLockName).c_str());  // (still holding it)
-  ::close(fd_);  // releases the flock
+  if (fd_ >= 0) {
+    if (created_lock_ && !claimed_) ::unlink((fs::path(dir_) / kLockName).c_str());  // (still holding it)
+    ::close(fd_);  // releases the flock
+  }
+  if (dir_fd_ >= 0) ::close(dir_fd_);  // the folder's lock last
 }
 
 void RunFolder::claim(const std::string& run_id) {
