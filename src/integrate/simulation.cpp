@@ -662,10 +662,14 @@ void Simulation::restart(const std::string& file) {
   if (params_.origin("output.dir") != "--set") out_dir_ = folder_of(file);
 }
 
+namespace {
+constexpr const char* kEnergyHeader =
+    "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max E_lost";
+}  // namespace
+
 void Simulation::open_energy_file(bool append) {
   on_root(domain_.comm(), [&] {  // rank 0 writes the text files (HDF5 files: every rank together)
-    energy_log_.open((fs::path(out_dir_) / "energy.txt").string(),
-                     "# time step dt E_kin E_therm E_pot E_tot px py pz Lx Ly Lz dE_rel alpha_max E_lost", append);
+    energy_log_.open((fs::path(out_dir_) / "energy.txt").string(), kEnergyHeader, append);
   });
 }
 
@@ -844,6 +848,9 @@ void Simulation::prepare_output_folder() {
   // Rank 0 checks, claims and cleans the folder; every rank learns the outcome and the id.
   on_root(domain_.comm(), [&] { prepare_output_folder_root(); });
   domain_.comm().broadcast(run_id_);
+  int rewrite = rewrite_restart_row_ ? 1 : 0;
+  domain_.comm().broadcast(rewrite);
+  rewrite_restart_row_ = rewrite != 0;
 }
 
 void Simulation::prepare_output_folder_root() {
@@ -889,7 +896,8 @@ void Simulation::prepare_output_folder_root() {
   if (!restart_file_.empty()) {
     // Re-run from the restart step: later energy rows and later restart files of this run go.
     folder_->remove_restart_files_from(checkpoint_index_);
-    EnergyLog::trim_after_step((fs::path(out_dir_) / "energy.txt").string(), step_);
+    rewrite_restart_row_ = EnergyLog::trim_after_step((fs::path(out_dir_) / "energy.txt").string(), step_,
+                                                      kEnergyHeader);
   }
 }
 
@@ -952,6 +960,7 @@ int Simulation::run() {
   const bool fresh = restart_file_.empty();
 
   open_energy_file(!fresh);
+  if (!fresh && rewrite_restart_row_) write_energy_row();  // (the restart step's row, cut short by a crash)
   if (fresh) {
     write_snapshot_numbered();
     write_energy_row();

@@ -179,6 +179,7 @@ class Simulation {
   std::string run_id_;            // identity of this run (restart files, output folder lock)
   std::string restart_file_;      // the file continued from ("" for a fresh run)
   std::int64_t last_checkpoint_step_ = -1;
+  bool rewrite_restart_row_ = false;  // (a restart: energy.txt's row of its step was cut short)
   std::chrono::steady_clock::time_point last_checkpoint_wall_;  // (output.checkpoint_wall_interval)
   mutable std::int64_t peak_rss_max_ = 0;  // summary.json: the largest rank's peak RSS (bytes)
   mutable std::int64_t rss_end_max_ = 0;   // and its resident set at the end

@@ -219,12 +219,11 @@ void EnergyLog::close() {
   if (rc != 0) throw RunFailure(path_ + ": cannot write: " + std::strerror(errno));
 }
 
-void EnergyLog::trim_after_step(const std::string& path, std::int64_t step) {
-  if (!fs::exists(path)) return;
+bool EnergyLog::trim_after_step(const std::string& path, std::int64_t step, const std::string& header) {
+  if (!fs::exists(path)) return false;
   std::ifstream in(path);
   std::ostringstream kept;
   std::string line;
-  std::size_t columns = 0;
   auto count_words = [](const std::string& l) {
     std::istringstream ls(l);
     std::string w;
@@ -232,23 +231,31 @@ void EnergyLog::trim_after_step(const std::string& path, std::int64_t step) {
     while (ls >> w) ++k;
     return k;
   };
+  const std::size_t columns = count_words(header) - 1;  // "# time step ..."
+  bool has_header = false, cut_at_step = false;
   while (std::getline(in, line)) {
     if (line.empty() || line[0] == '#') {
-      if (!line.empty() && columns == 0) columns = count_words(line) - 1;  // "# time step ..."
+      if (line == header) has_header = true;
       kept << line << "\n";
       continue;
     }
-    // A row cut short by a crash (SIGKILL while appending) has fewer columns: dropped.
-    if (columns && count_words(line) != columns) continue;
     std::istringstream ls(line);
     double t;
     long long s;
-    if (ls >> t >> s && s <= step) kept << line << "\n";
+    const bool parsed = static_cast<bool>(ls >> t >> s);
+    // A row cut short by a crash (SIGKILL while appending) has fewer columns: dropped (and,
+    // at the restart step itself, written again by the caller).
+    if (count_words(line) != columns) {
+      if (parsed && s == step) cut_at_step = true;
+      continue;
+    }
+    if (parsed && s <= step) kept << line << "\n";
   }
+  const std::string text = has_header ? kept.str() : header + "\n" + kept.str();
   const std::string tmp = path + ".tmp";
   {
     std::ofstream out(tmp, std::ios::trunc);
-    out << kept.str();
+    out << text;
     out.flush();
     if (!out) {
       std::error_code ec;
@@ -259,6 +266,7 @@ void EnergyLog::trim_after_step(const std::string& path, std::int64_t step) {
   std::error_code ec;
   fs::rename(tmp, path, ec);
   if (ec) throw RunFailure(path + ": cannot replace: " + ec.message());
+  return cut_at_step;
 }
 
 }  // namespace emden

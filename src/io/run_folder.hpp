@@ -74,8 +74,10 @@ class EnergyLog {
   bool is_open() const { return f_ != nullptr; }
 
   // Keeps the comment lines and the rows whose step (second column) is <= step; the
-  // rest will be re-run.  Written to a temporary file and renamed.  Throws RunFailure.
-  static void trim_after_step(const std::string& path, std::int64_t step);
+  // rest will be re-run.  A file without the header line (a garbage file) gets `header`
+  // first.  Written to a temporary file and renamed.  Returns whether the row of `step`
+  // itself was cut short (dropped: the caller writes it again).  Throws RunFailure.
+  static bool trim_after_step(const std::string& path, std::int64_t step, const std::string& header);
 
  private:
   std::FILE* f_ = nullptr;

@@ -401,6 +401,36 @@ TEST_F(DataSafety, AnInitialStateTheRunCannotSurviveIsRefusedBeforeWriting) {
   }
 }
 
+// A restart mends energy.txt: a row of the restart step cut short by a crash is written
+// again (no gap; the file equals that of a restart from the intact file), and a garbage
+// file gets its header back.
+TEST_F(DataSafety, ARestartMendsEnergyTxt) {
+  const std::string p = evrard(500);
+  ASSERT_EQ(run("run " + p + " --set time.end=0.2 --set output.dir=" + path("a")).status, 0);
+  std::string newest;
+  for (const auto& e : fs::directory_iterator(path("a")))
+    if (e.path().filename().string().rfind("restart_", 0) == 0) newest = std::max(newest, e.path().filename().string());
+  ASSERT_FALSE(newest.empty());
+  for (const char* d : {"intact", "cut", "garbage"}) fs::copy(path("a"), path(d), fs::copy_options::recursive);
+  {  // the last row (the restart step's) half written
+    std::string text = slurp(path("cut/energy.txt"));
+    const std::size_t last = text.rfind('\n', text.size() - 2);
+    text.resize(last + 1 + (text.size() - last - 1) / 2);
+    write("cut/energy.txt", text);
+  }
+  write("garbage/energy.txt", "not an energy file\n1 2 3\n");
+  for (const char* d : {"intact", "cut", "garbage"}) {
+    const Result r = run("run " + p + " --set time.end=0.25 --set output.dir=" + path(d) + " --restart " +
+                         path(std::string(d) + "/" + newest));
+    ASSERT_EQ(r.status, 0) << d << ": " << r.err;
+  }
+  EXPECT_EQ(slurp(path("cut/energy.txt")), slurp(path("intact/energy.txt")));
+  const std::string g = slurp(path("garbage/energy.txt"));
+  EXPECT_EQ(g.rfind("# time step dt E_kin", 0), 0u) << g;
+  EXPECT_EQ(g.find("not an energy file"), std::string::npos) << g;
+  EXPECT_NE(g.find('\n', g.find('\n') + 1), std::string::npos) << "rows after the header: " << g;
+}
+
 TEST_F(DataSafety, ASecondRunIsLockedOut) {
   const std::string p = evrard();
   fs::create_directories(path("busy"));
