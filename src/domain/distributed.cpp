@@ -376,24 +376,19 @@ void Domain::refit_distributed(double support_ratio) {
     tree_.refit(p_, support_ratio);
     return;
   }
-  const int K = comm_.size();
   tree_.refit_leaves(p_, support_ratio, leaf0_, leaf1_);
   const std::vector<int>& leaves = tree_.leaves();
   const std::vector<TreeNode>& nodes = tree_.nodes();
-  constexpr int kPer = 7;
-  std::vector<double> mine(static_cast<std::size_t>(leaf1_ - leaf0_) * kPer);
+  constexpr int kPer = 7;  // each leaf's box and support
+  std::vector<double> all(leaves.size() * kPer);
   for (int li = leaf0_; li < leaf1_; ++li) {
     const TreeNode& n = nodes[leaves[li]];
-    double* d = mine.data() + static_cast<std::size_t>(li - leaf0_) * kPer;
+    double* d = all.data() + static_cast<std::size_t>(li) * kPer;
     d[0] = n.bmin.x, d[1] = n.bmin.y, d[2] = n.bmin.z;
     d[3] = n.bmax.x, d[4] = n.bmax.y, d[5] = n.bmax.z;
     d[6] = n.hsupport;
   }
-  std::vector<long long> counts(K);
-  for (int r = 0; r < K; ++r) counts[r] = static_cast<long long>(leaf_piece_[r + 1] - leaf_piece_[r]) * kPer;
-  std::vector<double> all(leaves.size() * kPer);
-  comm_.allgatherv(mine.data(), counts, all.data());
-  comm_.count_sent(Comm::kTree, 8.0 * static_cast<double>(mine.size()) * (K - 1));
+  allgather_leaf_values(all, kPer, Comm::kTree);
   for (std::size_t li = 0; li < leaves.size(); ++li) {
     const double* d = all.data() + li * kPer;
     tree_.set_node_box(leaves[li], Vec3(d[0], d[1], d[2]), Vec3(d[3], d[4], d[5]), d[6]);

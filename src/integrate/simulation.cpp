@@ -179,8 +179,12 @@ std::string Simulation::user_physics_keys(std::string* blame) const {
 }
 
 void Simulation::check_initial_state() const {
-  std::string blame;
-  const std::string keys = user_physics_keys(&blame);
+  // (refused: named after the physics keys the user set)
+  auto refuse = [&](const std::string& why) {
+    std::string blame;
+    const std::string keys = user_physics_keys(&blame);
+    params_.fail(blame, why + keys);
+  };
   // Every particle finite (the first report over the ranks).
   std::string mine;
   for (std::size_t i = 0; i < p_.size() && mine.empty(); ++i) {
@@ -195,10 +199,10 @@ void Simulation::check_initial_state() const {
     if (what) mine = std::string("particle ") + std::to_string(p_.id[i]) + " has a non-finite " + what;
   }
   const std::string bad = domain_.comm().first_message(mine);
-  if (!bad.empty()) params_.fail(blame, "the initial state is not finite: " + bad + keys);
+  if (!bad.empty()) refuse("the initial state is not finite: " + bad);
   const Energies e = energies();
   if (!std::isfinite(e.tot) || !std::isfinite(e.kin) || !std::isfinite(e.pot) || !std::isfinite(e.therm))
-    params_.fail(blame, "the initial energies are not finite" + keys);
+    refuse("the initial energies are not finite");
   // Code units whose derived units (velocity, energy) stay finite and positive in cgs.
   const RunUnits u = run_units_from_params(params_);
   const double vel = u.length_cm / u.time_s, energy = u.mass_g * vel * vel;
